@@ -239,15 +239,26 @@ def write_csv(path: Path, header: list[str], rows: list[list]) -> Path:
     return path
 
 
-def md_table(header: list[str], rows: list[list], fmt: str = "{:.3g}") -> str:
-    def cell(v):
-        if isinstance(v, float):
-            return "–" if math.isnan(v) else fmt.format(v)
-        return str(v)
+def md_cell(v, fmt: str = "{:.3g}") -> str:
+    """One markdown table cell: floats through ``fmt`` (NaN as '–'), ``|`` escaped as ``\\|``
+    (else it splits the cell), line breaks as spaces (else they end the table)."""
+    if isinstance(v, float):
+        text = "–" if math.isnan(v) else fmt.format(v)
+    else:
+        text = str(v)
+    return " ".join(text.replace("|", "\\|").split())
 
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(cell(v) for v in r) + " |" for r in rows]
-    return "\n".join(lines)
+
+def md_table(header: list[str], rows: list[list], fmt: str = "{:.3g}") -> str:
+    """A GFM table: header, delimiter and every row with the same number of cells (ValueError otherwise)."""
+    for i, r in enumerate(rows):
+        if len(r) != len(header):
+            raise ValueError(f"markdown table row {i} has {len(r)} cells for {len(header)} header cells")
+
+    def line(cells):
+        return "| " + " | ".join(md_cell(v, fmt) for v in cells) + " |"
+
+    return "\n".join([line(header), "|" + "---|" * len(header)] + [line(r) for r in rows])
 
 
 def figure(width: float = 8.0, height: float = 4.5, nrows: int = 1, ncols: int = 1, **kw):
