@@ -8,7 +8,7 @@ refuse bad input without leaving output behind.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -17,14 +17,20 @@ from noe.control.basis import BasisSpec, basis_matrix
 from noe.control.mpc import MPCConfig
 from noe.control.qp import make_solver
 from noe.errors import ConfigError
-from noe.scenario import EMBEDDED_DEM, Scenario, resolve_dem_paths, speed_mps
+from noe.scenario import EMBEDDED_DEM, Scenario, check_settings, resolve_dem_paths, speed_mps
 from noe.sim import Route, RunResult, default_time_limit, run_closed_loop
+from noe.text import plural
 from noe.terrain import LocalFrame, LocalTerrain, demo_dem_path, read_dem
 from noe.units import mps_to_kts
 from noe.vehicle import HelicopterParams
 
 EMBEDDED = {EMBEDDED_DEM: demo_dem_path}
 
+MAX_TERRAIN_NODES = 4_000_000
+"""Largest local terrain grid a flight builds (≈ 32 MB per layer of spline coefficients)."""
+COMPUTE_S_PER_UPDATE = 2.5e-3
+"""Wall time per MPC update with the default settings (201 steps, 5 functions) and its ten plant steps,
+measured on the 2-core development machine (``noe bench``); scaled by steps × functions for an estimate."""
 
 
 @dataclass
@@ -41,6 +47,7 @@ class PreparedFlight:
     settings: dict
     obstacles: object = None  # noe.obstacles.ObstacleAvoidance, or None without obstacles
     reference: object = None  # None: the straight line to the goal
+    notes: list[str] = field(default_factory=list)  # approximations and import counts the user must hear of
 
 
 def mpc_config_from(scenario: Scenario) -> MPCConfig:
@@ -82,20 +89,43 @@ def _dem_paths(scenario: Scenario) -> list[str]:
     return out
 
 
-def _inner_local_box(frame: LocalFrame, bounds_lonlat, n_edge: int = 9):
-    """Largest (n, e) rectangle safely inside a lon/lat box, seen from ``frame``."""
-    west, south, east, north = bounds_lonlat
-    lons = np.linspace(west, east, n_edge)
-    lats = np.linspace(south, north, n_edge)
-    n_south, _ = frame.to_local(np.full(n_edge, south), lons)
-    n_north, _ = frame.to_local(np.full(n_edge, north), lons)
-    _, e_west = frame.to_local(lats, np.full(n_edge, west))
-    _, e_east = frame.to_local(lats, np.full(n_edge, east))
+def _inner_local_box(frame: LocalFrame, dem, n_edge: int = 33):
+    """Largest (n, e) rectangle inside the DEM's post extent, seen from ``frame``.
+
+    The extent is the post rectangle in the DEM's own CRS (lon/lat for DTED, x/y for a UTM GeoTIFF):
+    its edges are sampled and mapped to the local frame, so a projected raster's rotated footprint is
+    not replaced by the larger lon/lat box around it."""
+    west, south, east, north = dem.bounds
+    xs, ys = np.linspace(west, east, n_edge), np.linspace(south, north, n_edge)
+    to_local = frame.transformer_from(dem.crs)
+    _, n_south = to_local.transform(xs, np.full(n_edge, south))
+    _, n_north = to_local.transform(xs, np.full(n_edge, north))
+    e_west, _ = to_local.transform(np.full(n_edge, west), ys)
+    e_east, _ = to_local.transform(np.full(n_edge, east), ys)
     return float(np.max(n_south)), float(np.min(n_north)), float(np.max(e_west)), float(np.min(e_east))
+
+
+def terrain_notes(terrain: LocalTerrain, spacing_m: float) -> list[str]:
+    """What the user must hear about the terrain under the route: filled voids, resampled posts."""
+    notes = []
+    if terrain.voids_in_region:
+        share = terrain.voids_in_region / max(terrain.posts_in_region, 1)
+        notes.append(f"{terrain.voids_in_region} of the {terrain.posts_in_region} DEM posts under the route's "
+                     f"terrain ({100 * share:.1f} %) were voids, filled by interpolation from their neighbours "
+                     f"([terrain] voids = \"refuse\" refuses them)")
+    if terrain.post_spacing_m is not None and terrain.post_spacing_m < 0.8 * spacing_m:
+        notes.append(f"the DEM's {terrain.post_spacing_m:.1f} m posts are resampled to the {spacing_m:g} m local grid "
+                     f"(detail finer than that is smoothed; lower --spacing-m to keep it)")
+    return notes
 
 
 def prepare_flight(scenario: Scenario) -> PreparedFlight:
     """Validate a scenario and build its terrain, route and controller settings."""
+    check_settings(scenario)
+    paths = _dem_paths(scenario)
+    for path in paths:
+        if not Path(path).exists():
+            raise ConfigError(f"elevation file {path!r} does not exist")
     route_cfg = scenario.route
     if route_cfg.start is None or route_cfg.goal is None:
         raise ConfigError("the route needs a start and a goal: [route] start/goal in the scenario, or --start/--goal")
@@ -106,9 +136,6 @@ def prepare_flight(scenario: Scenario) -> PreparedFlight:
     make_solver(mpc.solver)  # unknown solver or basis: fail before loading anything big
     basis_matrix(mpc.basis, mpc.n_steps, mpc.dt)
     params = HelicopterParams()
-    if scenario.terrain.voids not in ("fill", "refuse"):
-        raise ConfigError(f"[terrain] voids must be 'fill' or 'refuse', got {scenario.terrain.voids!r}")
-    paths = _dem_paths(scenario)
     dem = read_dem(paths, voids=scenario.terrain.voids)
     for label, (lat, lon) in (("start", route_cfg.start), ("goal", route_cfg.goal)):
         if not dem.contains_lonlat(lon, lat):
@@ -120,10 +147,22 @@ def prepare_flight(scenario: Scenario) -> PreparedFlight:
     frame = LocalFrame(*route_cfg.start)
     goal_n, goal_e = (float(c) for c in frame.to_local(*route_cfg.goal))
     margin = scenario.terrain.margin_m
-    inner = _inner_local_box(frame, dem.bounds_lonlat)
+    inner = _inner_local_box(frame, dem)
+    pad = 2.0 * scenario.terrain.spacing_m  # the vehicle needs terrain around it, not a point on the edge
+    for label, (n, e) in (("start", (0.0, 0.0)), ("goal", (goal_n, goal_e))):
+        if not (inner[0] + pad <= n <= inner[1] - pad and inner[2] + pad <= e <= inner[3] - pad):
+            lat, lon = route_cfg.start if label == "start" else route_cfg.goal
+            raise ConfigError(f"the {label} point ({lat:.5f}, {lon:.5f}) is on the edge of the terrain "
+                              f"({dem.describe()}): move it inside, or add the neighbouring tile")
     n_range = (max(min(0.0, goal_n) - margin, inner[0]), min(max(0.0, goal_n) + margin, inner[1]))
     e_range = (max(min(0.0, goal_e) - margin, inner[2]), min(max(0.0, goal_e) + margin, inner[3]))
-    terrain = LocalTerrain.from_dem(dem, frame, n_range, e_range, spacing_m=scenario.terrain.spacing_m)
+    spacing = scenario.terrain.spacing_m
+    nodes = ((n_range[1] - n_range[0]) / spacing + 1) * ((e_range[1] - e_range[0]) / spacing + 1)
+    if nodes > MAX_TERRAIN_NODES:
+        raise ConfigError(f"the route's terrain grid would have {nodes:.3g} nodes (> {MAX_TERRAIN_NODES:.0e}): raise "
+                          f"[terrain] spacing_m (--spacing-m, now {spacing:g} m), lower margin_m or shorten the route")
+    terrain = LocalTerrain.from_dem(dem, frame, n_range, e_range, spacing_m=spacing)
+    notes = terrain_notes(terrain, spacing)
     route = Route(start_ne=(0.0, 0.0), goal_ne=(goal_n, goal_e), speed_mps=v, agl_m=route_cfg.agl_m,
                   capture_radius_m=route_cfg.capture_radius_m)
     time_limit = scenario.sim.time_limit_s or default_time_limit(route)
@@ -155,11 +194,13 @@ def prepare_flight(scenario: Scenario) -> PreparedFlight:
     reference = build_reference(scenario, terrain, frame, route)
     settings["planner"] = scenario.guidance.planner
     settings["target_latlon"] = list(scenario.guidance.target) if scenario.guidance.target else None
+    settings["terrain_notes"] = list(notes)
     avoidance = build_obstacles(scenario, terrain, frame, route, mpc)
     if avoidance is not None:
+        notes += avoidance.import_notes
         settings["obstacles"] = {
             "count": len(avoidance.world), "cylinders": len(avoidance.world.cylinders),
-            "wires": len(avoidance.world.wires), "lateral": avoidance.cfg.lateral,
+            "wires": len(avoidance.world.wires), "avoid": avoidance.cfg.lateral, "outside": scenario.obstacles.outside,
             "sensor_range_m": avoidance.cfg.sensor_range_m, "lateral_margin_m": avoidance.cfg.lateral_margin_m,
             "wire_margin_m": avoidance.cfg.wire_margin_m,
             "lead_m": avoidance.cfg.lead_m if avoidance.cfg.lead_m is not None else "derived",
@@ -167,7 +208,8 @@ def prepare_flight(scenario: Scenario) -> PreparedFlight:
             "random_count": scenario.obstacles.random_count, "random_seed": scenario.obstacles.random_seed,
             "corridor_m": scenario.obstacles.corridor_m, "imports": avoidance.import_notes,
         }
-    return PreparedFlight(scenario, terrain, frame, route, mpc, params, time_limit, settings, avoidance, reference)
+    return PreparedFlight(scenario, terrain, frame, route, mpc, params, time_limit, settings, avoidance, reference,
+                          notes)
 
 
 def build_reference(scenario: Scenario, terrain, frame, route: Route):
@@ -178,8 +220,6 @@ def build_reference(scenario: Scenario, terrain, frame, route: Route):
     from noe.guidance.spline import SplineSearchReference
 
     g = scenario.guidance
-    if g.planner not in ("line", "spline"):
-        raise ConfigError(f"[guidance] planner must be 'line' or 'spline', got {g.planner!r}")
     ref = None
     if g.planner == "spline":
         ref = SplineSearchReference(terrain, route.goal_ne, route.speed_mps, route.agl_m, offsets_m=g.spline_offsets_m)
@@ -198,11 +238,7 @@ def build_obstacles(scenario: Scenario, terrain, frame, route: Route, mpc: MPCCo
     o = scenario.obstacles
     if not o.any:
         return None
-    if o.outside not in ("error", "drop"):
-        raise ConfigError(f"[obstacles] outside must be 'error' or 'drop', got {o.outside!r}")
-    if o.random_count < 0:
-        raise ConfigError(f"[obstacles] random_count must be ≥ 0, got {o.random_count}")
-    cfg = AvoidanceConfig(lateral=o.lateral, sensor_range_m=o.sensor_range_m, lateral_margin_m=o.lateral_margin_m,
+    cfg = AvoidanceConfig(lateral=o.avoid, sensor_range_m=o.sensor_range_m, lateral_margin_m=o.lateral_margin_m,
                           wire_margin_m=o.wire_margin_m, lead_m=o.lead_m if o.lead_m > 0 else None,
                           ref_shape=o.wire_reference)
     items = obstacles_from_tables(list(o.cylinder), list(o.wire), frame, terrain)
@@ -213,10 +249,14 @@ def build_obstacles(scenario: Scenario, terrain, frame, route: Route, mpc: MPCCo
         path = path if path.is_absolute() else (base / path).resolve()
         found, report = load_obstacle_file(path, frame, terrain, outside=o.outside)
         items += found
-        notes.append(report.describe() if report is not None else f"{path.name}: {len(found)} obstacles")
+        notes.append(report.describe() if report is not None else f"{path.name}: {plural(len(found), 'obstacle')}")
     if o.random_count:
         rng = np.random.default_rng(o.random_seed)
-        items += random_obstacles(terrain, route.start_ne, route.goal_ne, o.random_count, rng, corridor_m=o.corridor_m)
+        field_ = random_obstacles(terrain, route.start_ne, route.goal_ne, o.random_count, rng, corridor_m=o.corridor_m)
+        if len(field_) < o.random_count:
+            notes.append(f"random field: placed {len(field_)} of the {o.random_count} obstacles asked for (the "
+                         f"{o.corridor_m:g} m corridor has no room for more; widen --corridor-m)")
+        items += field_
     world = place(items, terrain)
     start_h = float(terrain.elevation(*route.start_ne)) + route.agl_m
     for ob in world:
@@ -244,6 +284,18 @@ def fly(prepared: PreparedFlight, progress=None) -> RunResult:
     )
 
 
+def estimate(prepared: PreparedFlight) -> str:
+    """One line saying how long the flight is expected to take, simulated and on this machine."""
+    r, m = prepared.route, prepared.mpc
+    sim_s = r.length_m / r.speed_mps
+    updates = sim_s / (m.dt * m.update_steps)
+    per_update = COMPUTE_S_PER_UPDATE * (m.n_steps / 201) * max(m.basis.n_basis, 5) / 5
+    wall = updates * per_update
+    text = (f"expect ≈ {sim_s:.0f} s of flight ({updates:.0f} MPC updates; time limit {prepared.time_limit_s:.0f} s), "
+            f"≈ {wall:.0f} s of computing")
+    return text + (" — a long run; the progress bar shows the remaining time" if wall > 60 else "")
+
+
 def describe(prepared: PreparedFlight) -> str:
     """One line saying what will be flown."""
     r = prepared.route
@@ -253,5 +305,6 @@ def describe(prepared: PreparedFlight) -> str:
     )
     if prepared.obstacles is not None:
         w = prepared.obstacles.world
-        text += f", {len(w.cylinders)} cylinders + {len(w.wires)} wires ({prepared.obstacles.cfg.lateral} go-around)"
+        text += (f", {plural(len(w.cylinders), 'cylinder')} + {plural(len(w.wires), 'wire')} "
+                 f"({prepared.obstacles.cfg.lateral} go-around)")
     return text

@@ -40,19 +40,25 @@ Schema (every key optional except where noted; unknown keys are errors)::
     target = { lat = …, lon = … }    # ψ reference pointed at a target (eq. 14); default: along the path
 
     [obstacles]                      # thesis ch. 6; no obstacles unless some are given
-    lateral = "bounds"               # go-around method: "bounds" (§6.2) or "waypoint" (§6.3)
+    avoid = "bounds"                 # go-around method: "bounds" (§6.2) or "waypoint" (§6.3)
+                                     # (alias: lateral)
     sensor_range_m = 150.0
     lateral_margin_m = 5.0           # safe radius = cylinder radius + this
     wire_margin_m = 5.0              # altitude floor = wire + this
     lead_m = 0.0                     # 0: derived from speed and climb capability (noe.obstacles.avoidance)
     wire_reference = "ramp"          # or "step": the thesis' jump of the altitude reference at the lead
     files = ["powerlines.geojson"]   # GeoJSON (RFC 7946, OSM exports) or TOML, relative to this file
-    outside = "error"                # or "drop": features off the terrain
+    outside = "clip"                 # features beyond the terrain: "clip" wires to it and drop the
+                                     # cylinders beyond (each counted), "drop" whole features, "error"
     random_count = 0                 # seeded random field along the route (noe.obstacles.random)
     random_seed = 0
     corridor_m = 200.0
     [[obstacles.cylinder]]           # lat, lon, radius_m, height_m (kind, name)
     [[obstacles.wire]]               # points = [[lat, lon], …], heights_m = [...] or height_m, sag_m
+
+Every number that scales the work of a flight has a range (:data:`LIMITS`, the
+command-line flag of the same name checks the same range); a value outside is
+refused with its name, its range and why the range is there.
 """
 
 from __future__ import annotations
@@ -118,14 +124,14 @@ class GuidanceSection:
 
 @dataclass(frozen=True)
 class ObstaclesSection:
-    lateral: str = "bounds"
+    avoid: str = "bounds"
     sensor_range_m: float = 150.0
     lateral_margin_m: float = 5.0
     wire_margin_m: float = 5.0
     lead_m: float = 0.0
     wire_reference: str = "ramp"
     files: tuple[str, ...] = ()
-    outside: str = "error"
+    outside: str = "clip"
     random_count: int = 0
     random_seed: int = 0
     corridor_m: float = 200.0
@@ -156,6 +162,66 @@ class Scenario:
         return asdict(self)
 
 
+KEY_ALIASES = {("obstacles", "lateral"): "avoid"}
+"""Older or alternative key names accepted in TOML: (section, alias) → key."""
+
+LIMITS = {
+    # (section, key): (low, high, unit, why) — inclusive; every flight and flag is checked against these
+    ("terrain", "spacing_m"): (2.0, 1000.0, "m", "the local grid's node count grows as 1/spacing²"),
+    ("terrain", "margin_m"): (0.0, 20_000.0, "m", "terrain kept around the route's box"),
+    ("route", "agl_m"): (0.5, 500.0, "m", "a nap-of-the-earth height above ground"),
+    ("route", "capture_radius_m"): (0.5, 1000.0, "m", "distance at which the goal counts as reached"),
+    ("mpc", "horizon_s"): (1.0, 30.0, "s", "work per update grows with the horizon's steps"),
+    ("mpc", "update_period_s"): (0.01, 5.0, "s", "time between MPC updates"),
+    ("mpc", "laguerre_pole"): (0.0, 0.9999, "", "a Laguerre pole inside the unit circle"),
+    ("mpc", "floor_margin_m"): (0.0, 100.0, "m", "extra clearance above the terrain floor"),
+    ("mpc", "tfta"): (1e-6, 1e6, "", "a positive weight ratio"),
+    ("sim", "control_rate_hz"): (5.0, 200.0, "Hz", "plant steps and prediction steps grow with the rate"),
+    ("sim", "time_limit_s"): (0.0, 86_400.0, "s", "0 means 3 × the nominal flight time + 60 s"),
+    ("obstacles", "sensor_range_m"): (10.0, 2000.0, "m", "range of the obstacle sensor"),
+    ("obstacles", "lateral_margin_m"): (0.0, 200.0, "m", "clearance kept around cylinders"),
+    ("obstacles", "wire_margin_m"): (0.0, 200.0, "m", "clearance kept above wires"),
+    ("obstacles", "lead_m"): (0.0, 5000.0, "m", "0 derives the lead from speed and climb capability"),
+    ("obstacles", "random_count"): (0, 2000, "", "obstacles placed one by one in the corridor"),
+    ("obstacles", "corridor_m"): (1.0, 10_000.0, "m", "width of the random field"),
+}
+MAX_PREDICTION_STEPS = 2000
+"""horizon_s × control_rate_hz above this is refused: each update rolls out and differentiates every step."""
+
+FLAGS = {("terrain", "spacing_m"): "--spacing-m", ("terrain", "margin_m"): "--margin-m",
+         ("route", "agl_m"): "--agl-m", ("mpc", "horizon_s"): "--horizon-s",
+         ("obstacles", "random_count"): "--random-count", ("obstacles", "corridor_m"): "--corridor-m"}
+"""Command-line flag of a key, named in range errors beside the TOML key."""
+
+CHOICES = {("terrain", "voids"): ("fill", "refuse"), ("mpc", "cost_form"): ("deviation", "absolute"),
+           ("mpc", "floor_form"): ("predicted", "reference"), ("guidance", "planner"): ("line", "spline"),
+           ("obstacles", "avoid"): ("bounds", "waypoint"), ("obstacles", "wire_reference"): ("ramp", "step"),
+           ("obstacles", "outside"): ("clip", "drop", "error")}
+"""Keys that take one of a few words."""
+
+
+def _key_name(section: str, key: str) -> str:
+    flag = FLAGS.get((section, key))
+    return f"[{section}] {key}" + (f" ({flag})" if flag else "")
+
+
+def check_settings(scenario: "Scenario") -> None:
+    """ConfigError naming the first key outside its range (:data:`LIMITS`) or its choices (:data:`CHOICES`)."""
+    for (section, key), (lo, hi, unit, why) in LIMITS.items():
+        v = getattr(getattr(scenario, section), key)
+        if not (lo <= v <= hi):
+            raise ConfigError(f"{_key_name(section, key)} = {v:g} is out of range [{lo:g}, {hi:g}]"
+                              f"{' ' + unit if unit else ''} ({why})")
+    for (section, key), allowed in CHOICES.items():
+        v = getattr(getattr(scenario, section), key)
+        if v not in allowed:
+            raise ConfigError(f"{_key_name(section, key)} must be one of {', '.join(map(repr, allowed))}, got {v!r}")
+    steps = scenario.mpc.horizon_s * scenario.sim.control_rate_hz
+    if steps > MAX_PREDICTION_STEPS:
+        raise ConfigError(f"[mpc] horizon_s × [sim] control_rate_hz = {steps:g} prediction steps exceeds "
+                          f"{MAX_PREDICTION_STEPS}: shorten the horizon or lower the control rate")
+
+
 SECTIONS = {"terrain": TerrainSection, "route": RouteSection, "mpc": MPCSection, "sim": SimSection,
             "guidance": GuidanceSection, "obstacles": ObstaclesSection}
 
@@ -170,10 +236,9 @@ def _latlon(value, where: str) -> tuple[float, float]:
         lat, lon = value
     else:
         raise ConfigError(f"{where} must be {{lat = …, lon = …}} or [lat, lon], got {value!r}")
-    try:
-        lat, lon = float(lat), float(lon)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{where} must hold numbers, got {value!r}") from None
+    if not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in (lat, lon)):
+        raise ConfigError(f"{where} must hold numbers (degrees, not strings), got {value!r}")
+    lat, lon = float(lat), float(lon)
     if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 360.0):
         raise ConfigError(f"{where} = ({lat}, {lon}) is not a valid latitude/longitude in degrees")
     return lat, lon
@@ -248,6 +313,12 @@ def scenario_from_dict(doc: dict, source: str | None = None, name: str = "flight
         if not isinstance(table, dict):
             raise ConfigError(f"[{section}] must be a table, got {table!r}")
         allowed = {f.name for f in fields(cls)}
+        table = dict(table)
+        for (sec, alias), key in KEY_ALIASES.items():
+            if sec == section and alias in table:
+                if key in table:
+                    raise ConfigError(f"[{section}] has both {key} and its alias {alias}: keep one")
+                table[key] = table.pop(alias)
         bad = set(table) - allowed
         if bad:
             raise ConfigError(f"unknown key(s) {sorted(bad)} in [{section}]; allowed: {sorted(allowed)}")

@@ -15,8 +15,9 @@ DEMO_START, DEMO_GOAL = "36.2894,-84.2291", "36.3128,-84.2124"
 @pytest.mark.parametrize(
     "args, fragments",
     [
-        (["--start", "10.0,10.0"], ("start", "off the terrain")),
-        (["--goal", "36.9,-84.2"], ("goal", "off the terrain")),
+        (["--start", "10.0,10.0", "--goal", DEMO_GOAL], ("start", "off the terrain")),
+        (["--start", DEMO_START, "--goal", "36.9,-84.2"], ("goal", "off the terrain")),
+        (["--start", DEMO_START], ("start and a goal",)),  # own route flags do not inherit the demo's goal
         (["--start", DEMO_START, "--goal", DEMO_START], ("same point",)),
         (["--speed-kts", "0"], ("nominal speed",)),
         (["--speed-kts", "-3"], ("nominal speed",)),
@@ -25,7 +26,7 @@ DEMO_START, DEMO_GOAL = "36.2894,-84.2291", "36.3128,-84.2124"
         (["--basis", "wavelet:5"], ("unknown basis family",)),
         (["--basis", "laguerre:x"], ("--basis",)),
         (["--basis", "box:500"], ("between 1 and",)),
-        (["--start", "36.2"], ("LAT,LON",)),
+        (["--start", "36.2", "--goal", DEMO_GOAL], ("LAT,LON",)),
         (["--dem", "/nonexistent/n46.dt0"], ("/nonexistent/n46.dt0",)),
     ],
 )
@@ -56,7 +57,7 @@ def test_short_demo_flight_writes_results_and_reloads(tmp_path, fly_cli):
     """A 400 m leg of the demo at 20 kts: exit 0, files present, summary keys and values sane."""
     from noe.sim import RunResult
 
-    result, out = fly_cli("--goal", "36.2925,-84.2267")
+    result, out = fly_cli("--start", DEMO_START, "--goal", "36.2925,-84.2267")
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "summary.json").read_text())
     for key in ("status", "reached_goal", "sim_time_s", "distance_flown_m", "mean_ground_speed_mps",
@@ -66,8 +67,9 @@ def test_short_demo_flight_writes_results_and_reloads(tmp_path, fly_cli):
     assert summary["status"] == "reached_goal" and summary["reached_goal"] is True
     for key in ("median", "p95", "max"):
         assert summary["mpc_iteration_ms"][key] > 0 and summary["qp_ms"][key] > 0
-    assert summary["settings"]["speed_kts"] == 20.0 and summary["settings"]["basis"] == "laguerre"
-    assert abs(summary["mean_ground_speed_mps"] - 10.29) < 0.3
+    assert summary["settings"]["speed_kts"] == 10.0 and summary["settings"]["basis"] == "laguerre"
+    assert summary["settings"]["scenario"] == "flight"  # own route flags: schema defaults, not the demo's
+    assert abs(summary["mean_ground_speed_mps"] - 5.14) < 0.3
     loaded = RunResult.load(out)
     assert loaded.status.value == "reached_goal" and len(loaded.t) == len(loaded.x)
     assert loaded.summary["agl_error_max_abs_m"] == pytest.approx(summary["agl_error_max_abs_m"])

@@ -88,15 +88,68 @@ def test_swapped_coordinates_are_detected(frame, terrain):
         obstacles_from_geojson(doc, frame, terrain)
 
 
-def test_features_outside_the_terrain_error_or_drop(frame, terrain):
+def test_features_outside_the_terrain_error_drop_or_clip(frame, terrain):
     far = {"type": "FeatureCollection", "features": [
         {"type": "Feature", "properties": {"name": "far mast"}, "geometry": {"type": "Point", "coordinates": [-121.49, 46.17]}},
         {"type": "Feature", "properties": {}, "geometry": {"type": "Point", "coordinates": [-121.49, 46.15]}},
     ]}
-    with pytest.raises(ConfigError, match="far mast.*outside the terrain"):
-        obstacles_from_geojson(far, frame, terrain)
-    obs, report = obstacles_from_geojson(far, frame, terrain, outside="drop")
-    assert len(obs) == 1 and report.dropped_outside == 1
+    with pytest.raises(ConfigError, match="far mast.*outside the terrain.*widen"):
+        obstacles_from_geojson(far, frame, terrain, outside="error")
+    for policy in ("drop", "clip"):  # a cylinder beyond the terrain is dropped and counted either way
+        obs, report = obstacles_from_geojson(far, frame, terrain, outside=policy)
+        assert len(obs) == 1 and report.dropped_outside == 1 and "1 dropped beyond it" in report.describe()
+
+
+def test_a_feature_on_another_continent_is_not_a_margin_problem(frame, terrain):
+    sydney = {"type": "Feature", "properties": {"name": "opera mast"},
+              "geometry": {"type": "Point", "coordinates": [151.21, -33.86]}}
+    with pytest.raises(ConfigError, match="km from it: it is not near this route, so widening margin_m cannot help"):
+        obstacles_from_geojson(sydney, frame, terrain, outside="error")
+
+
+def _line_across(frame, lats_lons):
+    return {"type": "Feature", "properties": {"power": "line", "height": "20", "sag_m": 2.0, "name": "L"},
+            "geometry": {"type": "LineString", "coordinates": [[lon, lat] for lat, lon in lats_lons]}}
+
+
+def test_a_line_beyond_the_terrain_is_clipped_with_heights_and_sag_kept(frame, terrain):
+    """Closed form: a straight north-south line through the origin of a flat ±1500 m terrain, from 5 km
+    south to 5 km north, is cut at n = ±(1500 − inset); heights 20 m and sag 2 m are kept."""
+    lat_s, _ = frame.to_geodetic(-5000.0, 0.0)
+    lat_n, _ = frame.to_geodetic(5000.0, 0.0)
+    doc = _line_across(frame, [(float(lat_s), -121.49), (float(lat_n), -121.49)])
+    with pytest.raises(ConfigError, match="outside the terrain"):
+        obstacles_from_geojson(doc, frame, terrain, outside="error")
+    dropped, report = obstacles_from_geojson(doc, frame, terrain, outside="drop")
+    assert dropped == [] and report.dropped_outside == 1
+    (wire,), report = obstacles_from_geojson(doc, frame, terrain)  # clip is the default
+    assert report.clipped == 1 and report.wires == 1 and report.dropped_outside == 0
+    assert "1 clipped to the terrain" in report.describe()
+    pts = wire.points
+    assert pts[0, 0] == pytest.approx(-1499.0, abs=1e-6) and pts[-1, 0] == pytest.approx(1499.0, abs=1e-6)
+    assert np.allclose(pts[:, 1], 0.0, atol=0.05)  # aeqd meridian through the origin: e = 0
+    assert wire.heights_m == pytest.approx((20.0, 20.0)) and wire.sag_m == 2.0
+
+
+def test_a_line_leaving_and_reentering_becomes_two_wires_with_interpolated_heights(frame, terrain):
+    """A V-shaped line whose apex is beyond the east edge: two pieces; the cut support's height is the
+    linear interpolation of the span's support heights (closed form from the cut position)."""
+    def ll(n, e):
+        lat, lon = frame.to_geodetic(n, e)
+        return float(lat), float(lon)
+    doc = {"type": "Feature", "properties": {"power": "line", "name": "V"},
+           "geometry": {"type": "LineString", "coordinates": [[ll(-1000, 0)[1], ll(-1000, 0)[0]],
+                                                              [ll(0, 3000)[1], ll(0, 3000)[0]],
+                                                              [ll(1000, 0)[1], ll(1000, 0)[0]]]}}
+    obs, report = obstacles_from_geojson(doc, frame, terrain)
+    assert report.clipped == 1 and len(obs) == 2 and all(isinstance(w, Wire) for w in obs)
+    for w in obs:
+        assert np.max(w.points[:, 1]) == pytest.approx(1499.0, abs=1e-6)
+        assert w.heights_m == pytest.approx((25.0, 25.0))  # power=line default on both supports
+    # a line whose supports carry different heights: the cut end gets the interpolated height
+    from noe.obstacles.io import clip_wire_parts
+    (pts, hs), = clip_wire_parts([(0.0, 0.0), (0.0, 3000.0)], [10.0, 40.0], terrain)
+    assert pts[-1][1] == pytest.approx(1499.0) and hs[-1] == pytest.approx(10.0 + 30.0 * 1499.0 / 3000.0)
 
 
 def test_a_one_point_wire_in_geojson_is_refused(frame, terrain):

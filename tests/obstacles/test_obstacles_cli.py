@@ -30,13 +30,13 @@ def line(coords, **props):
 
 
 def test_a_short_flight_with_a_random_field_writes_obstacle_keys(tmp_path, fly_cli):
-    result, out = fly_cli("--goal", "36.2930,-84.2265", "--random-obstacles", "3", "--seed", "1",
+    result, out = fly_cli("--start", "36.2894,-84.2291", "--goal", "36.2930,-84.2265", "--random-obstacles", "3", "--seed", "1",
                       "--corridor-m", "100", "--avoid", "waypoint")
     assert result.exit_code in (0, 1), result.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["obstacle_count"] == 3 and summary["min_obstacle_clearance_m"] is not None
     assert "obstacles_sensed" in summary
-    assert summary["settings"]["obstacles"]["lateral"] == "waypoint"
+    assert summary["settings"]["obstacles"]["avoid"] == "waypoint"
     assert summary["settings"]["obstacles"]["random_seed"] == 1
 
 
@@ -65,10 +65,23 @@ def test_negative_radius_is_refused(tmp_path, fly_cli, refused):
     refused(result, out, "radius_m")
 
 
-def test_geojson_outside_the_terrain_is_refused(tmp_path, fly_cli, refused):
+def test_geojson_outside_the_terrain_is_refused_with_outside_error(tmp_path, fly_cli, refused):
     f = geojson(tmp_path, point(36.5, -84.0, name="far mast"))
-    result, out = fly_cli("--obstacles", str(f))
+    result, out = fly_cli("--obstacles", str(f), "--outside", "error")
     refused(result, out, "far mast", "outside the terrain")
+
+
+def test_geojson_outside_the_terrain_is_dropped_and_said_by_default(tmp_path):
+    from click.testing import CliRunner
+
+    from noe.cli import cli
+
+    f = geojson(tmp_path, point(36.5, -84.0, name="far mast"))
+    out = tmp_path / "out"
+    result = CliRunner().invoke(cli, ["fly", "--start", "36.2894,-84.2291", "--goal", "36.2925,-84.2267",
+                                      "--obstacles", str(f), "--out", str(out), "--no-plots"])
+    assert result.exit_code == 0, result.output
+    assert "0 cylinders, 0 wires kept; 0 clipped to the terrain, 1 dropped beyond it" in result.output
 
 
 def test_swapped_geojson_coordinates_are_explained(tmp_path, fly_cli, refused):
@@ -80,7 +93,7 @@ def test_swapped_geojson_coordinates_are_explained(tmp_path, fly_cli, refused):
 
 @pytest.mark.parametrize("args, fragment", [
     (["--obstacles", "nope.geojson"], "does not exist"),
-    (["--seed", "3"], "--random-obstacles"),
+    (["--seed", "3"], "--random-count"),  # --seed is the alias of --random-seed
     (["--random-obstacles", "-2"], "≥ 0"),
     (["--random-obstacles", "2", "--corridor-m", "-5"], "positive"),
 ])

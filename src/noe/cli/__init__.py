@@ -1,14 +1,27 @@
 """The ``noe`` command line.  Sub-commands live in sibling modules and are
-registered here; every user error becomes a one-line message and exit 2."""
+registered here.
+
+Exit status of every command: 0 success (for ``fly``: the goal was reached),
+1 a flight that ended otherwise, 2 bad input (a one-line ``error:`` message,
+nothing written), 3 an internal error (a bug: one line, the traceback with
+``NOE_DEBUG=1``), 130 interrupted (Ctrl-C; nothing half-written is left).
+"""
 
 from __future__ import annotations
 
+import os
 import sys
+import traceback
 
 import click
 
 from noe import __version__
 from noe.errors import NoeError
+
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
 
 
 class NoeGroup(click.Group):
@@ -19,7 +32,18 @@ class NoeGroup(click.Group):
             return super().invoke(ctx)
         except NoeError as exc:
             click.echo(f"error: {exc}", err=True)
-            ctx.exit(2)
+            ctx.exit(EXIT_BAD_INPUT)
+        except KeyboardInterrupt:
+            click.echo("interrupted: nothing was written", err=True)
+            ctx.exit(EXIT_INTERRUPTED)
+        except (click.exceptions.Exit, click.ClickException, click.Abort):
+            raise
+        except Exception as exc:  # a bug, not the user's input: say so in one line
+            if os.environ.get("NOE_DEBUG"):
+                traceback.print_exc()
+            click.echo(f"internal error: {type(exc).__name__}: {exc} (a bug in noe; NOE_DEBUG=1 shows the "
+                       f"traceback)", err=True)
+            ctx.exit(EXIT_INTERNAL)
 
 
 @click.group(cls=NoeGroup)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
 from noe.control.qp import SOLVERS
@@ -37,31 +37,41 @@ def _basis(text: str | None) -> dict:
         raise ConfigError(f"--basis must be NAME or NAME:N (e.g. laguerre:5), got {text!r}") from None
 
 
-def build_scenario(scenario_file, dem, start, goal, speed_kts, agl_m, horizon_s, basis, solver,
-                   obstacles=(), random_obstacles=None, seed=None, corridor_m=None, avoid=None) -> Scenario:
+ROUTE_FLAGS = ("dem", "start", "goal")
+"""Flags that describe a route of the user's own: without a scenario file they start from the schema's
+defaults, not from the demo (whose name, speed and runs/demo folder are not theirs)."""
+
+
+def build_scenario(scenario_file, *, dem=(), start=None, goal=None, speed_kts=None, agl_m=None, horizon_s=None,
+                   basis=None, solver=None, obstacles=(), random_count=None, random_seed=None, corridor_m=None,
+                   avoid=None, outside=None, margin_m=None, voids=None, spacing_m=None) -> Scenario:
     """The scenario file (or the embedded demo) with the command-line flags applied on top.
 
-    ``obstacles`` files are added to the scenario's [obstacles] files (resolved against the
-    current folder); the random field, seed, corridor and go-around method replace its keys."""
-    scenario = load_scenario(scenario_file if scenario_file else demo_scenario_path())
-    if random_obstacles is not None and random_obstacles < 0:
-        raise ConfigError(f"--random-obstacles must be ≥ 0, got {random_obstacles}")
-    if (seed is not None or corridor_m is not None) and random_obstacles is None and not scenario.obstacles.random_count:
-        raise ConfigError("--seed and --corridor-m shape a random obstacle field: give --random-obstacles N too")
+    Without a scenario file, the demo is flown unless ``--dem``, ``--start`` or ``--goal`` is given; then
+    the base is the schema's defaults (name "flight", 10 kts, no route points).  ``obstacles`` files are
+    added to the scenario's [obstacles] files (resolved against the current folder); the random field,
+    seed, corridor and go-around method replace its keys."""
+    if scenario_file:
+        scenario = load_scenario(scenario_file)
+    elif dem or start or goal:
+        scenario = Scenario()
+    else:
+        scenario = load_scenario(demo_scenario_path())
+    if random_count is not None and random_count < 0:
+        raise ConfigError(f"--random-count must be ≥ 0, got {random_count}")
+    if (random_seed is not None or corridor_m is not None) and random_count is None \
+            and not scenario.obstacles.random_count:
+        raise ConfigError("--random-seed and --corridor-m shape a random obstacle field: give --random-count N too")
     if corridor_m is not None and not corridor_m > 0:
         raise ConfigError(f"--corridor-m must be positive, got {corridor_m}")
     for f in obstacles:
         if not Path(f).is_file():
             raise ConfigError(f"--obstacles file {f!r} does not exist")
     files = scenario.obstacles.files + tuple(str(Path(f).resolve()) for f in obstacles)
-    scenario = with_overrides(
-        scenario,
-        obstacles={"files": files if obstacles else None, "random_count": random_obstacles, "random_seed": seed,
-                   "corridor_m": corridor_m, "lateral": avoid},
-    )
     return with_overrides(
         scenario,
-        terrain={"dem": tuple(str(Path(d).resolve()) for d in dem) or None},
+        terrain={"dem": tuple(str(Path(d).resolve()) for d in dem) or None, "margin_m": margin_m, "voids": voids,
+                 "spacing_m": spacing_m},
         route={
             "start": parse_latlon(start, "--start") if start else None,
             "goal": parse_latlon(goal, "--goal") if goal else None,
@@ -69,7 +79,19 @@ def build_scenario(scenario_file, dem, start, goal, speed_kts, agl_m, horizon_s,
             "agl_m": agl_m,
         },
         mpc={"horizon_s": horizon_s, "solver": solver, **_basis(basis)},
+        obstacles={"files": files if obstacles else None, "random_count": random_count,
+                   "random_seed": random_seed, "corridor_m": corridor_m, "avoid": avoid, "outside": outside},
     )
+
+
+def flight_inputs(scenario: Scenario, prepared=None) -> list[str]:
+    """Files this flight reads (scenario, DEMs, obstacle files): an output folder must not hold them."""
+    items = [scenario.source] if scenario.source else []
+    if prepared is not None:
+        items += list(prepared.settings.get("dem", []))
+    base = Path(scenario.source).parent if scenario.source else Path.cwd()
+    items += [str((base / f).resolve()) for f in scenario.obstacles.files]
+    return [i for i in items if i]
 
 
 def summary_table(result) -> Table:
@@ -110,37 +132,58 @@ def _ms(st: dict) -> str:
 @click.option("--horizon-s", type=float, help="Prediction horizon (s).")
 @click.option("--basis", help="Control basis NAME[:N], e.g. laguerre:5, tent:10, box:10.")
 @click.option("--solver", help=f"QP solver name ({', '.join(SOLVERS)}).")
+@click.option("--margin-m", type=float, help="[terrain] margin_m: terrain kept around the route (m).")
+@click.option("--spacing-m", type=float, help="[terrain] spacing_m: local terrain grid spacing (m).")
+@click.option("--voids", type=click.Choice(["fill", "refuse"]), help="[terrain] voids: fill void posts or refuse.")
 @click.option("--obstacles", "obstacle_files", multiple=True, type=click.Path(dir_okay=False),
               help="Obstacle file (GeoJSON, e.g. an overpass-turbo export, or TOML), repeatable.")
-@click.option("--random-obstacles", type=int, help="Populate a corridor along the route with N random trees/wires.")
-@click.option("--seed", type=int, help="Seed of the random obstacle field.")
-@click.option("--corridor-m", type=float, help="Width of the random obstacle corridor (m, default 200).")
+@click.option("--outside", type=click.Choice(["clip", "drop", "error"]),
+              help="[obstacles] outside: features beyond the terrain are clipped (default), dropped or an error.")
+@click.option("--random-count", "--random-obstacles", "random_count", type=int,
+              help="[obstacles] random_count: populate a corridor along the route with N random trees/wires.")
+@click.option("--random-seed", "--seed", "random_seed", type=int, help="[obstacles] random_seed of the random field.")
+@click.option("--corridor-m", type=float, help="[obstacles] corridor_m: width of the random field (m, default 200).")
 @click.option("--avoid", type=click.Choice(["bounds", "waypoint"]),
-              help="Go-around method: straight-line bounds (§6.2) or intermediate waypoints (§6.3).")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), help="Output folder (default runs/<scenario>).")
+              help="[obstacles] avoid: go around by straight-line bounds (§6.2) or intermediate waypoints (§6.3).")
+@click.option("--out", "out_dir", type=click.Path(), help="Output folder (default runs/<scenario>).")
+@click.option("--force", is_flag=True, help="Replace --out even if it holds files that are not a noe run.")
 @click.option("--plots/--no-plots", default=True, help="Write PNG figures beside the data.")
 @click.option("--quiet", is_flag=True, help="No progress bar or table.")
-def fly(scenario_file, dem, start, goal, speed_kts, agl_m, horizon_s, basis, solver, obstacle_files, random_obstacles,
-        seed, corridor_m, avoid, out_dir, plots, quiet):
+def fly(scenario_file, dem, start, goal, speed_kts, agl_m, horizon_s, basis, solver, margin_m, spacing_m, voids,
+        obstacle_files, outside, random_count, random_seed, corridor_m, avoid, out_dir, force, plots, quiet):
     """Fly SCENARIO_FILE (TOML; default: the embedded demo) and write trajectory.csv, mpc.csv,
-    summary.json and plots.  Flags override the file."""
-    from noe.mission import describe, fly as fly_prepared, prepare_flight
+    summary.json and plots.  Flags override the file.
 
-    scenario = build_scenario(scenario_file, dem, start, goal, speed_kts, agl_m, horizon_s, basis, solver,
-                              obstacle_files, random_obstacles, seed, corridor_m, avoid)
-    prepared = prepare_flight(scenario)  # every bad-input check happens here, before any output
+    The output folder is replaced only if it holds an earlier noe run (or with --force); it is
+    written whole or not at all."""
+    from noe.mission import describe, estimate, fly as fly_prepared, prepare_flight
+    from noe.sim.run_folder import RunFolder
+
+    scenario = build_scenario(
+        scenario_file, dem=dem, start=start, goal=goal, speed_kts=speed_kts, agl_m=agl_m, horizon_s=horizon_s,
+        basis=basis, solver=solver, obstacles=obstacle_files, random_count=random_count, random_seed=random_seed,
+        corridor_m=corridor_m, avoid=avoid, outside=outside, margin_m=margin_m, voids=voids, spacing_m=spacing_m)
     out = Path(out_dir) if out_dir else Path("runs") / scenario.name
+    RunFolder(out, force=force, inputs=flight_inputs(scenario))  # refuse a bad --out before loading terrain
+    prepared = prepare_flight(scenario)  # every bad-input check happens here, before any output
+    folder = RunFolder(out, force=force, inputs=flight_inputs(scenario, prepared))
     console = Console(stderr=True, quiet=quiet)
-    console.print(describe(prepared))
-    with Progress(TextColumn("flying"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                  TimeElapsedColumn(), console=console, transient=True) as bar:
-        task = bar.add_task("fly", total=1.0)
-        result = fly_prepared(prepared, progress=lambda f: bar.update(task, completed=f))
-    result.save(out)
-    if plots:
-        from noe.plots import save_flight_figures
+    with folder:  # claimed (locked, staging created) before flying; removed unless committed
+        console.print(describe(prepared), soft_wrap=True)
+        for note in prepared.notes:
+            console.print(f"note: {note}", soft_wrap=True)
+        console.print(estimate(prepared), soft_wrap=True)
+        with Progress(TextColumn("flying"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                      TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console,
+                      transient=True) as bar:
+            task = bar.add_task("fly", total=1.0)
+            result = fly_prepared(prepared, progress=lambda f: bar.update(task, completed=f))
+        result.write_files(folder.staging)
+        if plots:
+            from noe.plots import save_flight_figures
 
-        save_flight_figures(result, out, terrain=prepared.terrain)
+            save_flight_figures(result, folder.staging, terrain=prepared.terrain)
+        written = folder.commit()
     console.print(summary_table(result))
-    console.print(f"results in {out}/")
+    console.print(f"results in {written}/")
     click.get_current_context().exit(0 if result.status.ok else 1)

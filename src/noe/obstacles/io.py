@@ -24,9 +24,22 @@ power=minor_line 10 m, any other line 12 m; sag 0.
 
 Swapped coordinates: a position whose first number is not a longitude the
 terrain covers but whose second is (and vice versa for the latitude) is
-reported as "looks like [lat, lon] — GeoJSON wants [lon, lat]".  Features
-outside the terrain raise a ConfigError naming the feature, unless
-``outside="drop"`` (then they are dropped and counted).
+reported as "looks like [lat, lon] — GeoJSON wants [lon, lat]".
+
+Features beyond the terrain (a regional export is larger than the box
+around one route), by ``outside``:
+
+* ``"clip"`` (the default): a wire is cut to the terrain rectangle (shapely's
+  overlay, inset by :data:`CLIP_INSET_M`): the spans inside are kept with
+  their supports; where a span leaves the terrain a new end support is put
+  on the edge, its height above ground interpolated linearly along the span
+  (shapely interpolates the z it carries); the sag is kept.  A line that
+  leaves and re-enters becomes several wires.  Cylinders beyond are dropped.
+* ``"drop"``: a feature with any point beyond is dropped whole.
+* ``"error"``: a ConfigError names the first such feature.
+
+Every clip and drop is counted in the :class:`ImportReport`, which the flight
+prints: an obstacle never disappears without a line saying so.
 
 TOML obstacle files (and the scenario's ``[obstacles]`` tables)::
 
@@ -49,9 +62,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import shapely
+from shapely.geometry import LineString, MultiLineString
 
 from noe.errors import ConfigError
 from noe.obstacles.model import Cylinder, Wire
+from noe.text import plural
+
+OUTSIDE_POLICIES = ("clip", "drop", "error")
+CLIP_INSET_M = 1.0
+"""Clipped wire ends are put this far inside the terrain rectangle (so they stand on the terrain)."""
+FAR_KM = 50.0
+"""A feature this far from the terrain is not near the route: widening the margin is not the fix."""
 
 CYLINDER_DEFAULTS = {  # (tag, value) → (height_m, radius_m)
     ("power", "tower"): (30.0, 3.0),
@@ -84,12 +106,14 @@ class ImportReport:
     wires: int = 0
     skipped: Counter = field(default_factory=Counter)
     dropped_outside: int = 0
+    clipped: int = 0  # wires cut to the terrain (each may give several wires)
     defaults_used: int = 0
 
     def describe(self) -> str:
         skip = ", ".join(f"{n} {k}" for k, n in sorted(self.skipped.items())) or "none"
-        return (f"{self.source}: {self.cylinders} cylinders, {self.wires} wires; skipped (not obstacles): {skip}; "
-                f"dropped outside the terrain: {self.dropped_outside}; defaults used for {self.defaults_used}")
+        return (f"{self.source}: {plural(self.cylinders, 'cylinder')}, {plural(self.wires, 'wire')} kept; "
+                f"{self.clipped} clipped to the terrain, {self.dropped_outside} dropped beyond it; "
+                f"skipped (not obstacles): {skip}; defaults used for {self.defaults_used}")
 
 
 def parse_length(value, where: str) -> float | None:
@@ -163,15 +187,46 @@ class _Locator:
         return bool(np.all(self.terrain.contains(pts[:, 0], pts[:, 1])))
 
 
-def _outside_message(where: str, terrain) -> str:
-    return (f"{where} lies outside the terrain (local bounds {tuple(round(b) for b in terrain.bounds)} m); "
-            f"widen [terrain] margin_m or drop such features (outside = \"drop\")")
+def _distance_km(terrain, ne_points) -> float:
+    """Plan distance (km) from the farthest of the points to the terrain rectangle."""
+    n0, n1, e0, e1 = terrain.bounds
+    pts = np.asarray(ne_points, dtype=float).reshape(-1, 2)
+    dn = np.maximum(np.maximum(n0 - pts[:, 0], pts[:, 0] - n1), 0.0)
+    de = np.maximum(np.maximum(e0 - pts[:, 1], pts[:, 1] - e1), 0.0)
+    return float(np.max(np.hypot(dn, de))) / 1000.0
 
 
-def obstacles_from_geojson(doc: dict, frame, terrain, *, outside: str = "error", source: str = "GeoJSON"):
+def _outside_message(where: str, terrain, ne_points) -> str:
+    km = _distance_km(terrain, ne_points)
+    head = f"{where} lies outside the terrain (local bounds {tuple(round(b) for b in terrain.bounds)} m)"
+    if km > FAR_KM:
+        return (f"{head}, {km:.0f} km from it: it is not near this route, so widening margin_m cannot help; "
+                f"clip such features (outside = \"clip\", the default) or remove it from the file")
+    return (f"{head}, {km:.1f} km from it; widen [terrain] margin_m (--margin-m), or clip such features "
+            f"(outside = \"clip\", the default)")
+
+
+def clip_wire_parts(pts_ne, heights_m, terrain) -> list[tuple[tuple, tuple]]:
+    """A wire polyline cut to the terrain rectangle: [(points_ne, heights_m), …], one per piece inside.
+
+    Heights above ground ride along as z, which shapely interpolates linearly where a span is cut."""
+    n0, n1, e0, e1 = terrain.bounds
+    line = LineString([(n, e, h) for (n, e), h in zip(pts_ne, heights_m)])
+    cut = shapely.clip_by_rect(line, n0 + CLIP_INSET_M, e0 + CLIP_INSET_M, n1 - CLIP_INSET_M, e1 - CLIP_INSET_M)
+    pieces = list(cut.geoms) if isinstance(cut, MultiLineString) else [cut]
+    out = []
+    for piece in pieces:
+        if not isinstance(piece, LineString) or piece.is_empty or piece.length < 1e-3:
+            continue  # a touch at a corner or an edge: nothing to fly over
+        coords = np.asarray(piece.coords)
+        out.append((tuple((float(n), float(e)) for n, e, _ in coords), tuple(float(h) for h in coords[:, 2])))
+    return out
+
+
+def obstacles_from_geojson(doc: dict, frame, terrain, *, outside: str = "clip", source: str = "GeoJSON"):
     """(obstacles, ImportReport) from a parsed GeoJSON object (FeatureCollection, Feature or geometry)."""
-    if outside not in ("error", "drop"):
-        raise ConfigError(f"outside must be 'error' or 'drop', got {outside!r}")
+    if outside not in OUTSIDE_POLICIES:
+        raise ConfigError(f"outside must be one of {', '.join(OUTSIDE_POLICIES)}, got {outside!r}")
     if not isinstance(doc, dict) or "type" not in doc:
         raise ConfigError(f"{source}: not a GeoJSON object (no 'type')")
     if doc["type"] == "FeatureCollection":
@@ -207,10 +262,10 @@ def obstacles_from_geojson(doc: dict, frame, terrain, *, outside: str = "error",
             for pos in coords:
                 ne = loc.local(pos, label)
                 if not loc.inside(ne):
-                    if outside == "drop":
-                        report.dropped_outside += 1
-                        continue
-                    raise ConfigError(_outside_message(label, terrain))
+                    if outside == "error":
+                        raise ConfigError(_outside_message(label, terrain, ne))
+                    report.dropped_outside += 1
+                    continue
                 out.append(Cylinder(ne[0], ne[1], radius if radius is not None else d_r,
                                     height if height is not None else d_h, kind=kind, name=_label(props, i)))
                 report.cylinders += 1
@@ -226,14 +281,23 @@ def obstacles_from_geojson(doc: dict, frame, terrain, *, outside: str = "error",
                 if not isinstance(part, list) or len(part) < 2:
                     raise ConfigError(f"{label}: a wire needs at least 2 points, got {part!r}")
                 pts = [loc.local(pos, label) for pos in part]
+                h = height if height is not None else d_h
+                pieces = [(tuple(pts), tuple([h] * len(pts)))]
                 if not loc.inside(pts):
+                    if outside == "error":
+                        raise ConfigError(_outside_message(label, terrain, pts))
                     if outside == "drop":
                         report.dropped_outside += 1
                         continue
-                    raise ConfigError(_outside_message(label, terrain))
-                h = height if height is not None else d_h
-                out.append(Wire(tuple(pts), tuple([h] * len(pts)), sag_m=sag, kind=kind, name=_label(props, i)))
-                report.wires += 1
+                    pieces = clip_wire_parts(pts, pieces[0][1], terrain)
+                    if pieces:
+                        report.clipped += 1
+                    else:
+                        report.dropped_outside += 1  # wholly beyond the terrain
+                for k, (piece_pts, piece_h) in enumerate(pieces):
+                    name = _label(props, i) + (f" part {k + 1}" if len(pieces) > 1 else "")
+                    out.append(Wire(piece_pts, piece_h, sag_m=sag, kind=kind, name=name))
+                    report.wires += 1
         else:
             report.skipped[gtype or "no geometry"] += 1
     return out, report
@@ -249,7 +313,7 @@ def _parse_file(p: Path, parse, errors, kind: str):
         raise ConfigError(f"obstacle file {str(p)!r} is not valid {kind}: {exc}") from None
 
 
-def load_geojson(path, frame, terrain, *, outside: str = "error"):
+def load_geojson(path, frame, terrain, *, outside: str = "clip"):
     p = Path(path)
     doc = _parse_file(p, json.loads, (json.JSONDecodeError, UnicodeDecodeError), "JSON")
     return obstacles_from_geojson(doc, frame, terrain, outside=outside, source=p.name)
@@ -283,7 +347,7 @@ def obstacles_from_tables(cylinders, wires, frame, terrain, source: str = "[obst
             raise ConfigError(f"unknown key(s) {sorted(bad)} in {where}; allowed: {sorted(CYLINDER_KEYS)}")
         n, e = loc.local([_num(c, "lon", where), _num(c, "lat", where)], where)
         if not loc.inside((n, e)):
-            raise ConfigError(_outside_message(where, terrain))
+            raise ConfigError(_outside_message(where, terrain, (n, e)))
         out.append(Cylinder(n, e, _num(c, "radius_m", where, 3.0), _num(c, "height_m", where, 15.0),
                             kind=str(c.get("kind", "tree")), name=str(c.get("name", f"cylinder {i}"))))
     for i, w in enumerate(wires or []):
@@ -302,7 +366,7 @@ def obstacles_from_tables(cylinders, wires, frame, terrain, source: str = "[obst
                 raise ConfigError(f"{where} points must be [lat, lon] pairs, got {pt!r}")
             pts.append(loc.local([pt[1], pt[0]], where))
         if not loc.inside(pts):
-            raise ConfigError(_outside_message(where, terrain))
+            raise ConfigError(_outside_message(where, terrain, pts))
         if "heights_m" in w:
             hs = w["heights_m"]
             if not isinstance(hs, list) or not all(isinstance(h, (int, float)) and not isinstance(h, bool) for h in hs):
@@ -324,7 +388,7 @@ def load_obstacle_toml(path, frame, terrain):
     return obstacles_from_tables(doc.get("cylinder"), doc.get("wire"), frame, terrain, source=p.name)
 
 
-def load_obstacle_file(path, frame, terrain, *, outside: str = "error"):
+def load_obstacle_file(path, frame, terrain, *, outside: str = "clip"):
     """GeoJSON (.geojson/.json) or TOML (.toml) → (obstacles, report or None)."""
     suffix = Path(path).suffix.lower()
     if suffix in (".geojson", ".json"):

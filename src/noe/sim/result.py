@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from noe.sim.run_folder import RUN_FORMAT, RunFolder
 from noe.sim.status import RunStatus
 from noe.vehicle import Control, State
 
@@ -61,37 +60,26 @@ class RunResult:
         """Height above the terrain (m)."""
         return self.h - self.terrain
 
-    def save(self, out_dir: str | os.PathLike) -> Path:
-        """Write the three files into ``out_dir`` atomically (a temp dir renamed at the end)."""
-        out = Path(out_dir)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-        try:
-            table = np.column_stack(
-                [self.t, self.x, self.u, self.ref, self.terrain, self.agl, self.floor, self.latlon]
-            )
-            np.savetxt(tmp / "trajectory.csv", table, delimiter=",", header=",".join(TRAJECTORY_COLUMNS),
-                       comments="", fmt="%.9g")
-            with open(tmp / "mpc.csv", "w") as fh:
-                fh.write(",".join(MPC_COLUMNS) + "\n")
-                for i in range(len(self.mpc["t"])):
-                    row = [self.mpc[c][i] for c in MPC_COLUMNS]
-                    fh.write(",".join(str(v) if isinstance(v, str) else f"{v:.9g}" for v in row) + "\n")
-            doc = {"status": self.status.value, "message": self.message, **self.summary,
-                   "route": self.route, "settings": self.settings}
-            (tmp / "summary.json").write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
-            # Swap in the new folder; an older result survives until the new one is in place.
-            old = None
-            if out.exists():
-                old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-                os.replace(out, old / out.name)
-            os.replace(tmp, out)
-            if old is not None:
-                shutil.rmtree(old, ignore_errors=True)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-        return out
+    def save(self, out_dir: str | os.PathLike, *, force: bool = False) -> Path:
+        """Write the run into ``out_dir`` atomically (see :mod:`noe.sim.run_folder` for what may be replaced)."""
+        with RunFolder(out_dir, force=force) as folder:
+            self.write_files(folder.staging)
+            return folder.commit()
+
+    def write_files(self, folder: Path) -> None:
+        """Write trajectory.csv, mpc.csv and summary.json into an existing (staging) folder."""
+        folder = Path(folder)
+        table = np.column_stack([self.t, self.x, self.u, self.ref, self.terrain, self.agl, self.floor, self.latlon])
+        np.savetxt(folder / "trajectory.csv", table, delimiter=",", header=",".join(TRAJECTORY_COLUMNS),
+                   comments="", fmt="%.9g")
+        with open(folder / "mpc.csv", "w") as fh:
+            fh.write(",".join(MPC_COLUMNS) + "\n")
+            for i in range(len(self.mpc["t"])):
+                row = [self.mpc[c][i] for c in MPC_COLUMNS]
+                fh.write(",".join(str(v) if isinstance(v, str) else f"{v:.9g}" for v in row) + "\n")
+        doc = {"format": RUN_FORMAT, "status": self.status.value, "message": self.message, **self.summary,
+               "route": self.route, "settings": self.settings}
+        (folder / "summary.json").write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
 
     @classmethod
     def load(cls, out_dir: str | os.PathLike) -> "RunResult":
@@ -111,7 +99,7 @@ class RunResult:
                 for c, v in zip(MPC_COLUMNS, line.rstrip("\n").split(",")):
                     mpc[c].append(v if c == "status" else float(v))
         mpc = {c: np.array(v) for c, v in mpc.items()}
-        summary = {k: v for k, v in doc.items() if k not in ("status", "message", "route", "settings")}
+        summary = {k: v for k, v in doc.items() if k not in ("format", "status", "message", "route", "settings")}
         return cls(
             t=table[:, col["t"]],
             x=cols(STATE_COLUMNS),

@@ -75,6 +75,10 @@ class LocalFrame:
         lon, lat = self._fwd.transform(e, n, direction=pyproj.enums.TransformDirection.INVERSE)
         return _out(lat, n.ndim), _out(lon, n.ndim)
 
+    def transformer_from(self, crs) -> pyproj.Transformer:
+        """A pyproj Transformer from ``crs`` (GIS x/y order) to this frame's (e, n)."""
+        return _transformer(pyproj.CRS.from_user_input(crs).to_wkt(), self.crs.to_wkt())
+
     def transformer_to(self, crs) -> pyproj.Transformer:
         """A pyproj Transformer from this frame's (e, n) to ``crs`` (x, y in that CRS's axis order as GIS x/y)."""
         return _transformer(self.crs.to_wkt(), pyproj.CRS.from_user_input(crs).to_wkt())

@@ -43,7 +43,8 @@ class LocalTerrain(TerrainSurface):
     """
 
     def __init__(self, frame: LocalFrame, n0_m: float, e0_m: float, spacing_m: float, node_elevation_m,
-                 *, description: str = "grid", voids_in_region: int = 0):
+                 *, description: str = "grid", voids_in_region: int = 0, posts_in_region: int = 0,
+                 post_spacing_m: float | None = None):
         self.frame = frame
         self._grid = BicubicGrid(n0_m, e0_m, spacing_m, node_elevation_m)
         nn, ne = self._grid.shape
@@ -53,7 +54,9 @@ class LocalTerrain(TerrainSurface):
         self.node_elevation = np.array(node_elevation_m, dtype=np.float64)
         self.node_elevation.flags.writeable = False
         self.description = description
-        self.voids_in_region = int(voids_in_region)
+        self.voids_in_region = int(voids_in_region)  # DEM void posts (filled) under the grid
+        self.posts_in_region = int(posts_in_region)  # DEM posts under the grid, voids included
+        self.post_spacing_m = post_spacing_m  # finest DEM post spacing (m), None for node values given directly
         self._bounds = (float(self.n_nodes[0]), float(self.n_nodes[-1]), float(self.e_nodes[0]), float(self.e_nodes[-1]))
 
     def __repr__(self) -> str:
@@ -132,7 +135,8 @@ class LocalTerrain(TerrainSurface):
         spline = RectBivariateSpline(post_y[::-1], post_x, z[::-1, :], kx=3, ky=3, s=0)
         values = spline.ev(y, x)
         return cls(frame, n_nodes[0], e_nodes[0], h, values, description=dem.describe(),
-                   voids_in_region=int(core_voids.sum()))
+                   voids_in_region=int(core_voids.sum()), posts_in_region=int(core_voids.size),
+                   post_spacing_m=float(min(dem.post_spacing_m())))
 
 
 def load_terrain(paths, frame: LocalFrame, n_range, e_range, spacing_m: float = 25.0,
