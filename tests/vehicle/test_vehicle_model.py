@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from noe.errors import ConfigError
-from noe.vehicle import (N_CONTROL, N_STATE, Control, HelicopterParams, State, dynamics,
-                         jacobians, trim_hover)
+from noe.vehicle import (N_CONTROL, N_STATE, Control, HelicopterParams, KernelParams, State,
+                         dynamics, jacobians, trim_hover)
 
 P = HelicopterParams()
 
@@ -198,18 +198,24 @@ def test_params_accept_valid_variant():
     assert p.packed == (9.80665, 0.2, 0.5, 0.45, 0.5, 3.0, 0.0)
 
 
-def test_kernels_compile_with_numba():
-    """Guard the numba-friendliness the performance pass relies on."""
-    numba = pytest.importorskip("numba")
+def test_params_pack_as_named_kernel_params():
+    p = HelicopterParams(h_R=0.7)
+    assert isinstance(p.packed, KernelParams)
+    assert p.packed.h_R == 0.7 and p.packed.g == p.g and p.packed.k_D == p.k_D
+    assert KernelParams._fields == ("g", "Jxx", "Jyy", "Jzz", "h_R", "l_T", "k_D")
+
+
+def test_compiled_f_and_jac_equal_the_interpreted_equations():
+    """noe.vehicle.kernels compiles the equations of noe.vehicle.dynamics unchanged."""
+    from noe.vehicle import kernels
     from noe.vehicle.dynamics import _f_core, _jac_core
-    f_nb = numba.njit(cache=False)(_f_core)
-    j_nb = numba.njit(cache=False)(_jac_core)
+    assert kernels.f.py_func is _f_core and kernels.jac.py_func is _jac_core
     rng = np.random.default_rng(3)
-    x, u = random_point(rng)
-    wind = (1.0, -2.0, 0.5)
-    np.testing.assert_allclose(np.array(f_nb(x, u, P.packed, wind)), dynamics(x, u, P, wind),
-                               rtol=1e-14, atol=1e-12)
-    Jn = np.zeros((12, 16))
-    j_nb(x, u, P.packed, wind, Jn)
-    A, B = jacobians(x, u, P, wind)
-    np.testing.assert_allclose(Jn, np.hstack([A, B]), rtol=1e-14, atol=1e-12)
+    for wind in (kernels.ZERO_WIND, (1.0, -2.0, 0.5)):
+        x, u = random_point(rng)
+        np.testing.assert_allclose(np.array(kernels.f(x, u, P.packed, wind)), dynamics(x, u, P, wind),
+                                   rtol=1e-14, atol=1e-12)
+        Jn = np.zeros((12, 16))
+        kernels.jac(x, u, P.packed, wind, Jn)
+        A, B = jacobians(x, u, P, wind)
+        np.testing.assert_allclose(Jn, np.hstack([A, B]), rtol=1e-14, atol=1e-12)

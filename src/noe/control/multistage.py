@@ -35,7 +35,7 @@ from noe.errors import ConfigError
 from noe.guidance.reference import Output, ReferenceHorizon
 from noe.units import wrap_angle
 from noe.vehicle import N_CONTROL, N_STATE
-from noe.vehicle.dynamics import _D, _E, _N, _PSI
+from noe.vehicle.kernels import X_D as _D, X_E as _E, X_N as _N, X_PSI as _PSI
 
 
 class MultistageMPC(StandardMPC):

@@ -26,16 +26,12 @@ dynamics, so one gain serves every heading).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.linalg
 
 from noe.vehicle import HelicopterParams, State, rk4_step_sensitivity
-from noe.vehicle.dynamics import _f_core
-
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a declared dependency
-    numba = None
+from noe.vehicle.kernels import ZERO_WIND, rk4_step
 
 NOMINAL_FORMS = ("shifted", "stabilised")
 BODY = np.array([State.P, State.Q, State.R, State.PHI])
@@ -57,38 +53,17 @@ def body_feedback_gain(x_trim: np.ndarray, u_trim: np.ndarray, dt: float, params
     return np.linalg.solve(BODY_R + B.T @ P @ B, B.T @ P @ A)
 
 
+@numba.njit(cache=True)
 def _stabilised_rollout(x0, U0, K, z_trim, body, u_min, u_max, h, pars, wind, U_out):
-    """Fill U_out with the controls of the rollout of U0 under u = clip(U0_k − K(z − z_trim))."""
-    n_steps, n_x = U0.shape[0], x0.shape[0]
+    """Fill U_out with the controls of the RK4 rollout of U0 under u = clip(U0_k − K(z − z_trim))."""
     x = x0.copy()
-    xk = np.empty(n_x)
-    for k in range(n_steps):
+    for k in range(U0.shape[0]):
         for c in range(U0.shape[1]):
             acc = U0[k, c]
             for j in range(body.shape[0]):
                 acc -= K[c, j] * (x[body[j]] - z_trim[j])
             U_out[k, c] = min(max(acc, u_min[c]), u_max[c])
-        uc = U_out[k]
-        k1 = _f_nb(x, uc, pars, wind)
-        for i in range(n_x):
-            xk[i] = x[i] + 0.5 * h * k1[i]
-        k2 = _f_nb(xk, uc, pars, wind)
-        for i in range(n_x):
-            xk[i] = x[i] + 0.5 * h * k2[i]
-        k3 = _f_nb(xk, uc, pars, wind)
-        for i in range(n_x):
-            xk[i] = x[i] + h * k3[i]
-        k4 = _f_nb(xk, uc, pars, wind)
-        for i in range(n_x):
-            x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-
-
-if numba is not None:
-    _f_nb = numba.njit(cache=True)(_f_core)
-    _stabilised_rollout_nb = numba.njit(cache=True)(_stabilised_rollout)
-else:  # pragma: no cover
-    _f_nb = _f_core
-    _stabilised_rollout_nb = _stabilised_rollout
+        rk4_step(x, U_out[k], h, pars, wind, x)
 
 
 class StabilisedNominal:
@@ -98,13 +73,13 @@ class StabilisedNominal:
         self.K = body_feedback_gain(x_trim, u_trim, dt, params)
         self.z_trim = np.asarray(x_trim, dtype=float)[BODY].copy()
         self.dt = float(dt)
-        self.pars = tuple(float(p) for p in params.packed)
+        self.pars = params.packed
         self.u_min, self.u_max = params.u_min, params.u_max
 
     def __call__(self, x: np.ndarray, U0: np.ndarray) -> np.ndarray:
         """U₀' for the current state ``x`` (a new array)."""
         out = np.empty_like(U0, dtype=float)
-        _stabilised_rollout_nb(np.asarray(x, dtype=float), np.ascontiguousarray(U0, dtype=float), self.K,
-                               self.z_trim, BODY.astype(np.int64), self.u_min, self.u_max, self.dt, self.pars,
-                               (0.0, 0.0, 0.0), out)
+        _stabilised_rollout(np.asarray(x, dtype=float), np.ascontiguousarray(U0, dtype=float), self.K,
+                            self.z_trim, BODY.astype(np.int64), self.u_min, self.u_max, self.dt, self.pars,
+                            ZERO_WIND, out)
         return out

@@ -6,9 +6,9 @@ One numba kernel does, along the horizon k = 0 … N_P − 1, in one pass:
     M_{k+1}             = A_k M_k + B_k G_k          (M_0 = 0)
     S_{k+1}             = C M_{k+1},  Y₀_{k+1} = C x_{k+1}
 
-with the dynamics kernels ``_f_core`` / ``_jac_core`` of ``noe.vehicle.dynamics``
-compiled unchanged, so there is one set of equations.  Two structural facts
-are used, neither changes the arithmetic of a non-zero term:
+with the RK4 step of :mod:`noe.vehicle.kernels` (the one compiled copy of the
+equations, also flown by the plant).  Two structural facts are used, neither
+changes the arithmetic of a non-zero term:
 
 * G_k is sparse for local bases (box: one non-zero per channel and step), so
   B_k G_k runs over the non-zeros of G_k only (stored once, CSR-like per step);
@@ -18,135 +18,80 @@ are used, neither changes the arithmetic of a non-zero term:
   804-column standard MPC this halves the work of the dense recursion.
 
 The pure-Python ``predict`` stays the reference and test oracle
-(``tests/control/test_fast_prediction.py``: agreement to ~1e-12 relative).
+(``tests/equivalence/test_fast_prediction.py``: agreement to ~1e-12 relative).
 The kernel is compiled on first use (``cache=True``: a few seconds once per
 clean checkout, then loaded from ``__pycache__``).
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from noe.control.prediction import Prediction
 from noe.vehicle import HelicopterParams
-from noe.vehicle.dynamics import _D, _E, _N, _NX, _NXU, _PSI, _f_core, _jac_core
+from noe.vehicle.kernels import NU, NX, NXU, X_D, X_E, X_N, X_PSI, ZERO_WIND, rk4_sens_step
 
-try:  # numba is a declared dependency; the fallback keeps a broken install usable.
-    import numba
+HAVE_NUMBA = True
+"""Always true: numba is a required dependency (``noe.vehicle.kernels`` will not import
+without it).  Kept until ``noe.control.mpc`` stops asking."""
 
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    numba = None
-    HAVE_NUMBA = False
-
-_ZERO_WIND = (0.0, 0.0, 0.0)
+_N_OUT = 4
 
 
-def _kernel(x0, U0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, X, S, AB, M, Mn, J, Sa, Sk, K, xs, ks):
+@numba.njit(cache=True)
+def _kernel(x0, U0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, X, S, AB, M, Mn):
     """Fill X (N+1, 12), S (N, 4, n_α) and AB (N, 12, 16) = [A_k | B_k] in place; see the module docstring.
 
     g_ptr/g_row/g_col/g_val: non-zeros of G_k (row = channel c, col = position of
     α_j in ``order``) for k in g_ptr[k]:g_ptr[k+1].  M (12, n_α) holds M_k in the
-    permuted column order.  Mn, J, Sa, Sk, K, xs, ks are work buffers.
+    permuted column order; Mn is a work buffer of the same shape.
     """
     N = U0.shape[0]
     n_alpha = M.shape[1]
-    for i in range(_NX):
+    for i in range(NX):
         X[0, i] = x0[i]
-    for i in range(_NX):
+    for i in range(NX):
         for j in range(n_alpha):
             M[i, j] = 0.0
-    h2 = 0.5 * h
-    h6 = h / 6.0
     for k in range(N):
-        uc = U0[k]
-        # --- RK4 step with sensitivities Sa = ∂x/∂(x_k, u_k) (12×16) -------
-        for i in range(_NX):
-            for j in range(_NXU):
+        # --- x_{k+1} and [A_k | B_k] = ∂x_{k+1}/∂(x_k, u_k): RK4 with sensitivities from [I | 0]
+        Sa = AB[k]
+        for i in range(NX):
+            for j in range(NXU):
                 Sa[i, j] = 0.0
             Sa[i, i] = 1.0
-        for i in range(_NX):
-            xs[i] = X[k, i]
-        for stage in range(4):
-            if stage == 0:
-                for i in range(_NX):
-                    ks[i] = X[k, i]
-                for i in range(_NX):
-                    for j in range(_NXU):
-                        Sk[i, j] = Sa[i, j]
-            else:
-                c = h if stage == 3 else h2
-                for i in range(_NX):
-                    ks[i] = X[k, i] + c * K[stage - 1, i, _NXU]  # K[.., 16] holds the stage derivative
-                for i in range(_NX):
-                    for j in range(_NXU):
-                        Sk[i, j] = Sa[i, j] + c * K[stage - 1, i, j]
-            f = _f_nb(ks, uc, pars, wind)
-            for i in range(_NX):
-                for j in range(_NXU):
-                    J[i, j] = 0.0
-            _jac_nb(ks, uc, pars, wind, J)
-            # K_stage = [A | B] [[Sk], [0 I]] = A Sk + [0 | B]
-            # (row-wise over the non-zeros of A: the Jacobian is about half zeros)
-            for i in range(_NX):
-                for j in range(_NX):
-                    K[stage, i, j] = 0.0
-                for j in range(_NX, _NXU):
-                    K[stage, i, j] = J[i, j]
-                for m in range(_NX):
-                    a = J[i, m]
-                    if a != 0.0:
-                        for j in range(_NXU):
-                            K[stage, i, j] += a * Sk[m, j]
-                K[stage, i, _NXU] = f[i]
-        for i in range(_NX):
-            X[k + 1, i] = X[k, i] + h6 * (K[0, i, _NXU] + 2.0 * K[1, i, _NXU] + 2.0 * K[2, i, _NXU] + K[3, i, _NXU])
-            for j in range(_NXU):
-                Sa[i, j] += h6 * (K[0, i, j] + 2.0 * K[1, i, j] + 2.0 * K[2, i, j] + K[3, i, j])
-        for i in range(_NX):
-            for j in range(_NXU):
-                AB[k, i, j] = Sa[i, j]
+        rk4_sens_step(X[k], U0[k], h, pars, wind, X[k + 1], Sa)
         # --- M_{k+1} = A_k M_k + B_k G_k on the live columns ----------------
         live = n_live[k]
-        for i in range(_NX):
+        for i in range(NX):
             for j in range(live):
                 Mn[i, j] = 0.0
-            for m in range(_NX):
+            for m in range(NX):
                 a = Sa[i, m]
                 if a != 0.0:
                     for j in range(live):
                         Mn[i, j] += a * M[m, j]
-        for i in range(_NX):
+        for i in range(NX):
             for j in range(live):
                 M[i, j] = Mn[i, j]
         for p in range(g_ptr[k], g_ptr[k + 1]):
             c = g_row[p]
             j = g_col[p]
             v = g_val[p]
-            for i in range(_NX):
-                M[i, j] += Sa[i, _NX + c] * v
+            for i in range(NX):
+                M[i, j] += Sa[i, NX + c] * v
         # --- S_{k+1} = C M_{k+1}, outputs [n, e, h = −d, ψ] ------------------
         for jj in range(live):
             j = order[jj]
-            S[k, 0, j] = M[_N, jj]
-            S[k, 1, j] = M[_E, jj]
-            S[k, 2, j] = -M[_D, jj]
-            S[k, 3, j] = M[_PSI, jj]
+            S[k, 0, j] = M[X_N, jj]
+            S[k, 1, j] = M[X_E, jj]
+            S[k, 2, j] = -M[X_D, jj]
+            S[k, 3, j] = M[X_PSI, jj]
         for jj in range(live, n_alpha):
             j = order[jj]
-            S[k, 0, j] = 0.0
-            S[k, 1, j] = 0.0
-            S[k, 2, j] = 0.0
-            S[k, 3, j] = 0.0
-
-
-if HAVE_NUMBA:
-    # The dynamics kernels compiled unchanged (one set of equations); _kernel calls these.
-    _f_nb = numba.njit(cache=True)(_f_core)
-    _jac_nb = numba.njit(cache=True)(_jac_core)
-    _kernel_nb = numba.njit(cache=True)(_kernel)
-else:  # pragma: no cover
-    _kernel_nb = None
+            for o in range(_N_OUT):
+                S[k, o, j] = 0.0
 
 
 class FastPredictor:
@@ -157,14 +102,12 @@ class FastPredictor:
     """
 
     def __init__(self, G: np.ndarray, dt: float, params: HelicopterParams):
-        if not HAVE_NUMBA:  # pragma: no cover
-            raise ImportError("FastPredictor needs numba (pip install numba)")
         G = np.asarray(G, dtype=float)
-        if G.ndim != 3 or G.shape[1] != 4:
+        if G.ndim != 3 or G.shape[1] != NU:
             raise ValueError(f"G must have shape (N_P, 4, n_α), got {G.shape}")
         self.n_steps, _, self.n_alpha = G.shape
         self.dt = float(dt)
-        self.pars = tuple(float(p) for p in params.packed)
+        self.pars = params.packed
         nz = G != 0.0
         any_nz = nz.any(axis=1)  # (N, n_α)
         first = np.where(any_nz.any(axis=0), any_nz.argmax(axis=0), self.n_steps)
@@ -179,14 +122,8 @@ class FastPredictor:
         self.g_row = cs.astype(np.int64)
         self.g_col = position[js]
         self.g_val = G[ks, cs, js].copy()
-        self._M = np.empty((_NX, self.n_alpha))
-        self._Mn = np.empty((_NX, self.n_alpha))
-        self._J = np.zeros((_NX, _NXU))
-        self._Sa = np.empty((_NX, _NXU))
-        self._Sk = np.empty((_NX, _NXU))
-        self._K = np.empty((4, _NX, _NXU + 1))
-        self._xs = np.empty(_NX)
-        self._ks = np.empty(_NX)
+        self._M = np.empty((NX, self.n_alpha))
+        self._Mn = np.empty((NX, self.n_alpha))
 
     def predict(self, x: np.ndarray, U0: np.ndarray) -> Prediction:
         """Nominal rollout of U₀ from x and the output response S (same as the reference ``predict``)."""
@@ -197,16 +134,15 @@ class FastPredictor:
         (those of ``noe.vehicle.rollout_sensitivity``)."""
         x = np.ascontiguousarray(x, dtype=float)
         U0 = np.ascontiguousarray(U0, dtype=float)
-        if x.shape != (_NX,) or U0.shape != (self.n_steps, 4):
-            raise ValueError(f"x must be ({_NX},) and U0 ({self.n_steps}, 4), got {x.shape} and {U0.shape}")
-        X0 = np.empty((self.n_steps + 1, _NX))
-        S = np.empty((self.n_steps, 4, self.n_alpha))
-        AB = np.empty((self.n_steps, _NX, _NXU))
-        _kernel_nb(x, U0, self.dt, self.pars, _ZERO_WIND, self.g_ptr, self.g_row, self.g_col, self.g_val,
-                   self.order, self.n_live, X0, S, AB, self._M, self._Mn, self._J, self._Sa, self._Sk, self._K,
-                   self._xs, self._ks)
-        Y0 = np.stack([X0[1:, _N], X0[1:, _E], -X0[1:, _D], X0[1:, _PSI]], axis=-1)
-        return Prediction(X0=X0, Y0=Y0, S=S), AB[:, :, :_NX], AB[:, :, _NX:]
+        if x.shape != (NX,) or U0.shape != (self.n_steps, NU):
+            raise ValueError(f"x must be ({NX},) and U0 ({self.n_steps}, {NU}), got {x.shape} and {U0.shape}")
+        X0 = np.empty((self.n_steps + 1, NX))
+        S = np.empty((self.n_steps, _N_OUT, self.n_alpha))
+        AB = np.empty((self.n_steps, NX, NXU))
+        _kernel(x, U0, self.dt, self.pars, ZERO_WIND, self.g_ptr, self.g_row, self.g_col, self.g_val,
+                self.order, self.n_live, X0, S, AB, self._M, self._Mn)
+        Y0 = np.stack([X0[1:, X_N], X0[1:, X_E], -X0[1:, X_D], X0[1:, X_PSI]], axis=-1)
+        return Prediction(X0=X0, Y0=Y0, S=S), AB[:, :, :NX], AB[:, :, NX:]
 
 
 def predict_fast(x: np.ndarray, U0: np.ndarray, G: np.ndarray, dt: float, params: HelicopterParams) -> Prediction:

@@ -26,10 +26,13 @@ Sign conventions that follow (and are tested):
   * T_TR > 0 pushes the tail right → M_z < 0 (nose left, ṙ < 0).
 There is no main-rotor torque reaction in this model, so the tail trims at 0.
 
-The kernels ``_f_core`` / ``_jac_core`` are written in scalar ``math`` on
-indexable inputs (Python lists here; numpy arrays under numba) with the
-parameters unpacked to floats, so that they compile unchanged with
-``numba.njit``.  The public wrappers convert once at the boundary.
+``_f_core`` / ``_jac_core`` are the one source of these equations.  They are
+written in scalar ``math`` on indexable inputs (Python lists here, numpy arrays
+when compiled) with the parameters as a :class:`KernelParams`, so that
+:mod:`noe.vehicle.kernels` compiles them unchanged with ``numba.njit``; run by
+the interpreter (``dynamics``, ``jacobians`` and :mod:`noe.vehicle.integrate`)
+they are the reference the compiled code is tested against.  The public
+wrappers convert once at the boundary.
 """
 
 from __future__ import annotations
@@ -38,49 +41,42 @@ import math
 
 import numpy as np
 
-from noe.vehicle.params import N_CONTROL, N_STATE, Control, HelicopterParams, State
-
-# Index constants as plain ints (numba sees them as compile-time constants).
-_U, _V, _W = int(State.U), int(State.V), int(State.W)
-_P, _Q, _R = int(State.P), int(State.Q), int(State.R)
-_PHI, _TH, _PSI = int(State.PHI), int(State.THETA), int(State.PSI)
-_N, _E, _D = int(State.N), int(State.E), int(State.D)
-_TMR, _THR, _THP, _TTR = (int(Control.T_MR), int(Control.THETA_R),
-                          int(Control.THETA_P), int(Control.T_TR))
-_NX = N_STATE
-_NXU = N_STATE + N_CONTROL  # columns of the stacked Jacobian [A | B]
+from noe.vehicle.params import (
+    N_CONTROL, NX, NXU, U_THP, U_THR, U_TMR, U_TTR, X_D, X_E, X_N, X_P, X_PHI, X_PSI, X_Q, X_R,
+    X_THETA, X_U, X_V, X_W, HelicopterParams,
+)
 
 _ZERO_WIND = (0.0, 0.0, 0.0)
 
 
 def _f_core(x, uc, pars, wind):
-    """ẋ as a 12-tuple of floats.  x: 12 floats, uc: 4 floats,
-    pars: (g, Jxx, Jyy, Jzz, h_R, l_T, k_D), wind: (w_n, w_e, w_d) m/s."""
-    g = pars[0]
-    Jxx = pars[1]
-    Jyy = pars[2]
-    Jzz = pars[3]
-    hR = pars[4]
-    lT = pars[5]
-    kD = pars[6]
-    u = x[_U]
-    v = x[_V]
-    w = x[_W]
-    p = x[_P]
-    q = x[_Q]
-    r = x[_R]
-    sphi = math.sin(x[_PHI])
-    cphi = math.cos(x[_PHI])
-    sth = math.sin(x[_TH])
-    cth = math.cos(x[_TH])
-    spsi = math.sin(x[_PSI])
-    cpsi = math.cos(x[_PSI])
-    T = uc[_TMR]
-    sR = math.sin(uc[_THR])
-    cR = math.cos(uc[_THR])
-    sP = math.sin(uc[_THP])
-    cP = math.cos(uc[_THP])
-    Ttr = uc[_TTR]
+    """ẋ as a 12-tuple of floats (units of x per second).  x: 12 floats, uc: 4 floats,
+    pars: :class:`KernelParams`, wind: (w_n, w_e, w_d) in NED (m/s)."""
+    g = pars.g
+    Jxx = pars.Jxx
+    Jyy = pars.Jyy
+    Jzz = pars.Jzz
+    hR = pars.h_R
+    lT = pars.l_T
+    kD = pars.k_D
+    u = x[X_U]
+    v = x[X_V]
+    w = x[X_W]
+    p = x[X_P]
+    q = x[X_Q]
+    r = x[X_R]
+    sphi = math.sin(x[X_PHI])
+    cphi = math.cos(x[X_PHI])
+    sth = math.sin(x[X_THETA])
+    cth = math.cos(x[X_THETA])
+    spsi = math.sin(x[X_PSI])
+    cpsi = math.cos(x[X_PSI])
+    T = uc[U_TMR]
+    sR = math.sin(uc[U_THR])
+    cR = math.cos(uc[U_THR])
+    sP = math.sin(uc[U_THP])
+    cP = math.cos(uc[U_THP])
+    Ttr = uc[U_TTR]
 
     # R_bn = Rz(ψ) Ry(θ) Rx(φ), body → NED.
     r11 = cth * cpsi
@@ -129,30 +125,30 @@ def _f_core(x, uc, pars, wind):
 
 def _jac_core(x, uc, pars, wind, J):
     """Write [∂f/∂x | ∂f/∂u] into ``J`` (12×16, must be zero on entry)."""
-    g = pars[0]
-    Jxx = pars[1]
-    Jyy = pars[2]
-    Jzz = pars[3]
-    hR = pars[4]
-    lT = pars[5]
-    kD = pars[6]
-    u = x[_U]
-    v = x[_V]
-    w = x[_W]
-    p = x[_P]
-    q = x[_Q]
-    r = x[_R]
-    sphi = math.sin(x[_PHI])
-    cphi = math.cos(x[_PHI])
-    sth = math.sin(x[_TH])
-    cth = math.cos(x[_TH])
-    spsi = math.sin(x[_PSI])
-    cpsi = math.cos(x[_PSI])
-    T = uc[_TMR]
-    sR = math.sin(uc[_THR])
-    cR = math.cos(uc[_THR])
-    sP = math.sin(uc[_THP])
-    cP = math.cos(uc[_THP])
+    g = pars.g
+    Jxx = pars.Jxx
+    Jyy = pars.Jyy
+    Jzz = pars.Jzz
+    hR = pars.h_R
+    lT = pars.l_T
+    kD = pars.k_D
+    u = x[X_U]
+    v = x[X_V]
+    w = x[X_W]
+    p = x[X_P]
+    q = x[X_Q]
+    r = x[X_R]
+    sphi = math.sin(x[X_PHI])
+    cphi = math.cos(x[X_PHI])
+    sth = math.sin(x[X_THETA])
+    cth = math.cos(x[X_THETA])
+    spsi = math.sin(x[X_PSI])
+    cpsi = math.cos(x[X_PSI])
+    T = uc[U_TMR]
+    sR = math.sin(uc[U_THR])
+    cR = math.cos(uc[U_THR])
+    sP = math.sin(uc[U_THP])
+    cP = math.cos(uc[U_THP])
 
     r11 = cth * cpsi
     r12 = sphi * sth * cpsi - cphi * spsi
@@ -195,22 +191,22 @@ def _jac_core(x, uc, pars, wind, J):
 
     # --- velocity rows -------------------------------------------------
     # ∂/∂V: from −ω×V and the drag.
-    J[_U, _U] = -d11
-    J[_U, _V] = r - d12
-    J[_U, _W] = -q - d13
-    J[_V, _U] = -r - d12
-    J[_V, _V] = -d22
-    J[_V, _W] = p - d23
-    J[_W, _U] = q - d13
-    J[_W, _V] = -p - d23
-    J[_W, _W] = -d33
+    J[X_U, X_U] = -d11
+    J[X_U, X_V] = r - d12
+    J[X_U, X_W] = -q - d13
+    J[X_V, X_U] = -r - d12
+    J[X_V, X_V] = -d22
+    J[X_V, X_W] = p - d23
+    J[X_W, X_U] = q - d13
+    J[X_W, X_V] = -p - d23
+    J[X_W, X_W] = -d33
     # ∂/∂ω from −ω×V = [v r − w q, w p − u r, u q − v p].
-    J[_U, _Q] = -w
-    J[_U, _R] = v
-    J[_V, _P] = w
-    J[_V, _R] = -u
-    J[_W, _P] = -v
-    J[_W, _Q] = u
+    J[X_U, X_Q] = -w
+    J[X_U, X_R] = v
+    J[X_V, X_P] = w
+    J[X_V, X_R] = -u
+    J[X_W, X_P] = -v
+    J[X_W, X_Q] = u
     # ∂/∂(φ, θ, ψ): for any NED vector c, c_b = R_bnᵀ c has
     #   ∂c_b/∂φ = c_b × e1,  ∂c_b/∂θ = c_b × a (a = [0, cosφ, −sinφ]),
     #   ∂c_b/∂ψ = c_b × (R_bnᵀ e3).
@@ -236,72 +232,72 @@ def _jac_core(x, uc, pars, wind, J):
     wps_x = wby * r33 - wbz * r32
     wps_y = wbz * r31 - wbx * r33
     wps_z = wbx * r32 - wby * r31
-    J[_U, _PHI] = d11 * wph_x + d12 * wph_y + d13 * wph_z
-    J[_V, _PHI] = gbz + d12 * wph_x + d22 * wph_y + d23 * wph_z
-    J[_W, _PHI] = -gby + d13 * wph_x + d23 * wph_y + d33 * wph_z
-    J[_U, _TH] = gth_x + d11 * wth_x + d12 * wth_y + d13 * wth_z
-    J[_V, _TH] = gth_y + d12 * wth_x + d22 * wth_y + d23 * wth_z
-    J[_W, _TH] = gth_z + d13 * wth_x + d23 * wth_y + d33 * wth_z
-    J[_U, _PSI] = d11 * wps_x + d12 * wps_y + d13 * wps_z
-    J[_V, _PSI] = d12 * wps_x + d22 * wps_y + d23 * wps_z
-    J[_W, _PSI] = d13 * wps_x + d23 * wps_y + d33 * wps_z
+    J[X_U, X_PHI] = d11 * wph_x + d12 * wph_y + d13 * wph_z
+    J[X_V, X_PHI] = gbz + d12 * wph_x + d22 * wph_y + d23 * wph_z
+    J[X_W, X_PHI] = -gby + d13 * wph_x + d23 * wph_y + d33 * wph_z
+    J[X_U, X_THETA] = gth_x + d11 * wth_x + d12 * wth_y + d13 * wth_z
+    J[X_V, X_THETA] = gth_y + d12 * wth_x + d22 * wth_y + d23 * wth_z
+    J[X_W, X_THETA] = gth_z + d13 * wth_x + d23 * wth_y + d33 * wth_z
+    J[X_U, X_PSI] = d11 * wps_x + d12 * wps_y + d13 * wps_z
+    J[X_V, X_PSI] = d12 * wps_x + d22 * wps_y + d23 * wps_z
+    J[X_W, X_PSI] = d13 * wps_x + d23 * wps_y + d33 * wps_z
 
     # --- rate rows -----------------------------------------------------
-    J[_P, _Q] = (Jyy - Jzz) * r / Jxx
-    J[_P, _R] = (Jyy - Jzz) * q / Jxx
-    J[_Q, _P] = (Jzz - Jxx) * r / Jyy
-    J[_Q, _R] = (Jzz - Jxx) * p / Jyy
-    J[_R, _P] = (Jxx - Jyy) * q / Jzz
-    J[_R, _Q] = (Jxx - Jyy) * p / Jzz
+    J[X_P, X_Q] = (Jyy - Jzz) * r / Jxx
+    J[X_P, X_R] = (Jyy - Jzz) * q / Jxx
+    J[X_Q, X_P] = (Jzz - Jxx) * r / Jyy
+    J[X_Q, X_R] = (Jzz - Jxx) * p / Jyy
+    J[X_R, X_P] = (Jxx - Jyy) * q / Jzz
+    J[X_R, X_Q] = (Jxx - Jyy) * p / Jzz
 
     # --- Euler-angle rows ----------------------------------------------
     tth = sth / cth
     sec = 1.0 / cth
     qs_rc = q * sphi + r * cphi
     qc_rs = q * cphi - r * sphi
-    J[_PHI, _P] = 1.0
-    J[_PHI, _Q] = sphi * tth
-    J[_PHI, _R] = cphi * tth
-    J[_PHI, _PHI] = qc_rs * tth
-    J[_PHI, _TH] = qs_rc * sec * sec
-    J[_TH, _Q] = cphi
-    J[_TH, _R] = -sphi
-    J[_TH, _PHI] = -qs_rc
-    J[_PSI, _Q] = sphi * sec
-    J[_PSI, _R] = cphi * sec
-    J[_PSI, _PHI] = qc_rs * sec
-    J[_PSI, _TH] = qs_rc * tth * sec
+    J[X_PHI, X_P] = 1.0
+    J[X_PHI, X_Q] = sphi * tth
+    J[X_PHI, X_R] = cphi * tth
+    J[X_PHI, X_PHI] = qc_rs * tth
+    J[X_PHI, X_THETA] = qs_rc * sec * sec
+    J[X_THETA, X_Q] = cphi
+    J[X_THETA, X_R] = -sphi
+    J[X_THETA, X_PHI] = -qs_rc
+    J[X_PSI, X_Q] = sphi * sec
+    J[X_PSI, X_R] = cphi * sec
+    J[X_PSI, X_PHI] = qc_rs * sec
+    J[X_PSI, X_THETA] = qs_rc * tth * sec
 
     # --- position rows: ṗ_ned = R_bn V ---------------------------------
-    J[_N, _U] = r11
-    J[_N, _V] = r12
-    J[_N, _W] = r13
-    J[_E, _U] = r21
-    J[_E, _V] = r22
-    J[_E, _W] = r23
-    J[_D, _U] = r31
-    J[_D, _V] = r32
-    J[_D, _W] = r33
+    J[X_N, X_U] = r11
+    J[X_N, X_V] = r12
+    J[X_N, X_W] = r13
+    J[X_E, X_U] = r21
+    J[X_E, X_V] = r22
+    J[X_E, X_W] = r23
+    J[X_D, X_U] = r31
+    J[X_D, X_V] = r32
+    J[X_D, X_W] = r33
     # φ: R_bn (e1 × V) = R_bn [0, −w, v]
-    J[_N, _PHI] = -r12 * w + r13 * v
-    J[_E, _PHI] = -r22 * w + r23 * v
-    J[_D, _PHI] = -r32 * w + r33 * v
+    J[X_N, X_PHI] = -r12 * w + r13 * v
+    J[X_E, X_PHI] = -r22 * w + r23 * v
+    J[X_D, X_PHI] = -r32 * w + r33 * v
     # θ: R_bn (a × V), a × V = [cφ w + sφ v, −sφ u, −cφ u]
     ax = cphi * w + sphi * v
     ay = -sphi * u
     az = -cphi * u
-    J[_N, _TH] = r11 * ax + r12 * ay + r13 * az
-    J[_E, _TH] = r21 * ax + r22 * ay + r23 * az
-    J[_D, _TH] = r31 * ax + r32 * ay + r33 * az
+    J[X_N, X_THETA] = r11 * ax + r12 * ay + r13 * az
+    J[X_E, X_THETA] = r21 * ax + r22 * ay + r23 * az
+    J[X_D, X_THETA] = r31 * ax + r32 * ay + r33 * az
     # ψ: e3 × (R_bn V) = [−ė, ṅ, 0]
     dn = r11 * u + r12 * v + r13 * w
     de = r21 * u + r22 * v + r23 * w
-    J[_N, _PSI] = -de
-    J[_E, _PSI] = dn
+    J[X_N, X_PSI] = -de
+    J[X_E, X_PSI] = dn
 
     # --- control columns -----------------------------------------------
     # F_x = T cR sP, F_y = T sR, F_z = −T cR cP
-    cu = _NX
+    cu = NX
     dFx_T = cR * sP
     dFx_R = -T * sR * sP
     dFx_P = T * cR * cP
@@ -310,21 +306,21 @@ def _jac_core(x, uc, pars, wind, J):
     dFz_T = -cR * cP
     dFz_R = T * sR * cP
     dFz_P = T * cR * sP
-    J[_U, cu + _TMR] = dFx_T
-    J[_U, cu + _THR] = dFx_R
-    J[_U, cu + _THP] = dFx_P
-    J[_V, cu + _TMR] = dFy_T
-    J[_V, cu + _THR] = dFy_R
-    J[_V, cu + _TTR] = 1.0
-    J[_W, cu + _TMR] = dFz_T
-    J[_W, cu + _THR] = dFz_R
-    J[_W, cu + _THP] = dFz_P
-    J[_P, cu + _TMR] = hR * dFy_T / Jxx
-    J[_P, cu + _THR] = hR * dFy_R / Jxx
-    J[_Q, cu + _TMR] = -hR * dFx_T / Jyy
-    J[_Q, cu + _THR] = -hR * dFx_R / Jyy
-    J[_Q, cu + _THP] = -hR * dFx_P / Jyy
-    J[_R, cu + _TTR] = -lT / Jzz
+    J[X_U, cu + U_TMR] = dFx_T
+    J[X_U, cu + U_THR] = dFx_R
+    J[X_U, cu + U_THP] = dFx_P
+    J[X_V, cu + U_TMR] = dFy_T
+    J[X_V, cu + U_THR] = dFy_R
+    J[X_V, cu + U_TTR] = 1.0
+    J[X_W, cu + U_TMR] = dFz_T
+    J[X_W, cu + U_THR] = dFz_R
+    J[X_W, cu + U_THP] = dFz_P
+    J[X_P, cu + U_TMR] = hR * dFy_T / Jxx
+    J[X_P, cu + U_THR] = hR * dFy_R / Jxx
+    J[X_Q, cu + U_TMR] = -hR * dFx_T / Jyy
+    J[X_Q, cu + U_THR] = -hR * dFx_R / Jyy
+    J[X_Q, cu + U_THP] = -hR * dFx_P / Jyy
+    J[X_R, cu + U_TTR] = -lT / Jzz
 
 
 def _as_list(a, n, what):
@@ -349,7 +345,7 @@ def dynamics(x, u, params: HelicopterParams, wind_ned=None) -> np.ndarray:
     x: state (12,), see :class:`State`; u: control (4,), see :class:`Control`;
     wind_ned: constant wind velocity in NED (m/s), default calm.
     """
-    return np.array(_f_core(_as_list(x, _NX, "x"), _as_list(u, N_CONTROL, "u"),
+    return np.array(_f_core(_as_list(x, NX, "x"), _as_list(u, N_CONTROL, "u"),
                             params.packed, _wind_tuple(wind_ned)))
 
 
@@ -359,7 +355,7 @@ def jacobians(x, u, params: HelicopterParams, wind_ned=None) -> tuple[np.ndarray
     Wind is held constant (not differentiated).  Singular where f is, at
     cos θ = 0 (Euler 3-2-1 gimbal lock).
     """
-    J = np.zeros((_NX, _NXU))
-    _jac_core(_as_list(x, _NX, "x"), _as_list(u, N_CONTROL, "u"), params.packed,
+    J = np.zeros((NX, NXU))
+    _jac_core(_as_list(x, NX, "x"), _as_list(u, N_CONTROL, "u"), params.packed,
               _wind_tuple(wind_ned), J)
-    return J[:, :_NX], J[:, _NX:]
+    return J[:, :NX], J[:, NX:]

@@ -13,14 +13,19 @@ Jacobian [A_i | B_i] = ∂f/∂(x, u) at stage i,
     K_i = A_i S_i + [0 | B_i],  S_2 = S + h/2 K_1, ...,  S⁺ = S + h/6 (K_1 + 2K_2 + 2K_3 + K_4)
 This is done as one 12×16 @ 16×16 product per stage with the augmented
 sensitivity [[S], [0 I]].
+
+This module is the pure-Python reference (the tests' oracle): one RK4 loop,
+:func:`_rk4_ref`, with or without the sensitivity.  The compiled twins that
+the plant, the prediction and the nominal fly are in :mod:`noe.vehicle.kernels`
+(the state step is bit-identical; the sensitivity agrees to round-off).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from noe.vehicle.dynamics import _NX, _NXU, _as_list, _f_core, _jac_core, _wind_tuple
-from noe.vehicle.params import N_CONTROL, N_STATE, HelicopterParams
+from noe.vehicle.dynamics import _as_list, _f_core, _jac_core, _wind_tuple
+from noe.vehicle.params import N_CONTROL, N_STATE, NX, NXU, HelicopterParams
 
 
 def _check_step(dt, n_sub):
@@ -32,58 +37,50 @@ def _check_step(dt, n_sub):
     return dt, int(n_sub)
 
 
-def _rk4_list(xs, us, h, pars, wind):
-    """One RK4 sub-step on Python lists (no numpy in the loop)."""
-    h2 = 0.5 * h
-    k1 = _f_core(xs, us, pars, wind)
-    k2 = _f_core([a + h2 * b for a, b in zip(xs, k1)], us, pars, wind)
-    k3 = _f_core([a + h2 * b for a, b in zip(xs, k2)], us, pars, wind)
-    k4 = _f_core([a + h * b for a, b in zip(xs, k3)], us, pars, wind)
+def _rk4_ref(xs, us, h, pars, wind, Saug=None, Jbuf=None):
+    """One RK4 sub-step of ``h`` s on the state list ``xs`` (returns the new list).
+
+    With ``Saug`` (16×16; rows 12: are [0 I] and stay so) also advance the
+    augmented sensitivity in place (``Jbuf`` 12×16 is work space): stage i
+    evaluates f and its Jacobian at x + c_i·h·k_{i−1} with the sensitivity
+    S + c_i·h·K_{i−1} (c = 0, ½, ½, 1), the chain rule through the same
+    stages, so (Ad, Bd) is the exact derivative of the discrete step."""
+    ks, Ks = [], []
+    x_stage, S_stage = xs, Saug
+    for c in (0.5, 0.5, 1.0, None):
+        k = _f_core(x_stage, us, pars, wind)
+        ks.append(k)
+        if Saug is not None:
+            Jbuf.fill(0.0)
+            _jac_core(x_stage, us, pars, wind, Jbuf)
+            K = Jbuf @ S_stage
+            Ks.append(K)
+        if c is not None:
+            x_stage = [a + c * h * b for a, b in zip(xs, k)]
+            if Saug is not None:
+                S_stage = Saug.copy()
+                S_stage[:NX] += c * h * K
     h6 = h / 6.0
-    return [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-            for a, b1, b2, b3, b4 in zip(xs, k1, k2, k3, k4)]
+    if Saug is not None:
+        Saug[:NX] += h6 * (Ks[0] + 2.0 * Ks[1] + 2.0 * Ks[2] + Ks[3])
+    return [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(xs, *ks)]
 
 
 def rk4_step(x, u, dt, params: HelicopterParams, wind_ned=None, n_sub: int = 1) -> np.ndarray:
     """State after ``dt`` seconds of constant control ``u``, by ``n_sub`` RK4 sub-steps. Shape (12,)."""
     dt, n_sub = _check_step(dt, n_sub)
-    xs = _as_list(x, _NX, "x")
+    xs = _as_list(x, NX, "x")
     us = _as_list(u, N_CONTROL, "u")
     pars = params.packed
     wind = _wind_tuple(wind_ned)
     h = dt / n_sub
     for _ in range(n_sub):
-        xs = _rk4_list(xs, us, h, pars, wind)
+        xs = _rk4_ref(xs, us, h, pars, wind)
     return np.array(xs)
 
 
-def _rk4_sens_inplace(xs, us, h, pars, wind, Saug, Jbuf):
-    """Advance state list ``xs`` by one RK4 sub-step and the augmented
-    sensitivity ``Saug`` (16×16; rows 12: are [0 I] and stay so). Returns new xs.
-
-    Stage i evaluates f and its Jacobian at x + c_i·h·k_{i−1} with the
-    sensitivity S + c_i·h·K_{i−1} (c = 0, ½, ½, 1): the chain rule through the
-    same stages, so (Ad, Bd) is the exact derivative of the discrete step."""
-    ks, Ks = [], []
-    x_stage, S_stage = xs, Saug
-    for c in (0.5, 0.5, 1.0, None):
-        k = _f_core(x_stage, us, pars, wind)
-        Jbuf.fill(0.0)
-        _jac_core(x_stage, us, pars, wind, Jbuf)
-        K = Jbuf @ S_stage
-        ks.append(k)
-        Ks.append(K)
-        if c is not None:
-            x_stage = [a + c * h * b for a, b in zip(xs, k)]
-            S_stage = Saug.copy()
-            S_stage[:_NX] += c * h * K
-    h6 = h / 6.0
-    Saug[:_NX] += h6 * (Ks[0] + 2.0 * Ks[1] + 2.0 * Ks[2] + Ks[3])
-    return [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(xs, *ks)]
-
-
 def _fresh_saug():
-    S = np.zeros((_NXU, _NXU))
+    S = np.zeros((NXU, NXU))
     np.fill_diagonal(S, 1.0)
     return S
 
@@ -93,16 +90,16 @@ def rk4_step_sensitivity(x, u, dt, params: HelicopterParams, wind_ned=None,
     """``(x_next (12,), Ad (12×12), Bd (12×4))``: the RK4 step and its exact
     derivatives ``Ad = ∂x_next/∂x``, ``Bd = ∂x_next/∂u`` (u held over the step)."""
     dt, n_sub = _check_step(dt, n_sub)
-    xs = _as_list(x, _NX, "x")
+    xs = _as_list(x, NX, "x")
     us = _as_list(u, N_CONTROL, "u")
     pars = params.packed
     wind = _wind_tuple(wind_ned)
     h = dt / n_sub
     Saug = _fresh_saug()
-    Jbuf = np.zeros((_NX, _NXU))
+    Jbuf = np.zeros((NX, NXU))
     for _ in range(n_sub):
-        xs = _rk4_sens_inplace(xs, us, h, pars, wind, Saug, Jbuf)
-    return np.array(xs), Saug[:_NX, :_NX].copy(), Saug[:_NX, _NX:].copy()
+        xs = _rk4_ref(xs, us, h, pars, wind, Saug, Jbuf)
+    return np.array(xs), Saug[:NX, :NX].copy(), Saug[:NX, NX:].copy()
 
 
 def _check_rollout(x0, U):
@@ -127,7 +124,7 @@ def rollout(x0, U, dt, params: HelicopterParams, wind_ned=None, n_sub: int = 1) 
     rows = [xs]
     for us in U.tolist():
         for _ in range(n_sub):
-            xs = _rk4_list(xs, us, h, pars, wind)
+            xs = _rk4_ref(xs, us, h, pars, wind)
         rows.append(xs)
     return np.array(rows)
 
@@ -148,14 +145,14 @@ def rollout_sensitivity(x0, U, dt, params: HelicopterParams, wind_ned=None, n_su
     X = np.empty((N + 1, N_STATE))
     Ad = np.empty((N, N_STATE, N_STATE))
     Bd = np.empty((N, N_STATE, N_CONTROL))
-    Jbuf = np.zeros((_NX, _NXU))
+    Jbuf = np.zeros((NX, NXU))
     xs = x0.tolist()
     X[0] = x0
     for k, us in enumerate(U.tolist()):
         Saug = _fresh_saug()
         for _ in range(n_sub):
-            xs = _rk4_sens_inplace(xs, us, h, pars, wind, Saug, Jbuf)
+            xs = _rk4_ref(xs, us, h, pars, wind, Saug, Jbuf)
         X[k + 1] = xs
-        Ad[k] = Saug[:_NX, :_NX]
-        Bd[k] = Saug[:_NX, _NX:]
+        Ad[k] = Saug[:NX, :NX]
+        Bd[k] = Saug[:NX, NX:]
     return X, Ad, Bd

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass, fields
 from enum import IntEnum
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -49,6 +50,36 @@ class Control(IntEnum):
 
 N_STATE = len(State)
 N_CONTROL = len(Control)
+
+# The same indices as plain ints, for the compiled kernels (numba folds module-level
+# ints into constants).  Public through :mod:`noe.vehicle.kernels`.
+X_U, X_V, X_W = int(State.U), int(State.V), int(State.W)
+X_P, X_Q, X_R = int(State.P), int(State.Q), int(State.R)
+X_PHI, X_THETA, X_PSI = int(State.PHI), int(State.THETA), int(State.PSI)
+X_N, X_E, X_D = int(State.N), int(State.E), int(State.D)
+U_TMR, U_THR, U_THP, U_TTR = (int(Control.T_MR), int(Control.THETA_R), int(Control.THETA_P),
+                              int(Control.T_TR))
+NX = N_STATE
+NU = N_CONTROL
+NXU = NX + NU
+"""Columns of the stacked derivative [∂/∂x | ∂/∂u] (the Jacobian [A | B], the sensitivity S)."""
+
+
+class KernelParams(NamedTuple):
+    """The parameters the equations of motion use, as plain floats (SI, per unit mass).
+
+    What :attr:`HelicopterParams.packed` returns and the kernels of
+    :mod:`noe.vehicle.kernels` take (a NamedTuple: numba compiles attribute access
+    on it, and it is still a tuple of floats for code that unpacks it).
+    """
+
+    g: float  #: gravitational acceleration (m/s²)
+    Jxx: float  #: roll inertia per unit mass (m²)
+    Jyy: float  #: pitch inertia per unit mass (m²)
+    Jzz: float  #: yaw inertia per unit mass (m²)
+    h_R: float  #: main-rotor hub above the CG (m)
+    l_T: float  #: tail rotor behind the CG (m)
+    k_D: float  #: drag coefficient per unit mass (1/m)
 
 
 @dataclass(frozen=True)
@@ -117,9 +148,9 @@ class HelicopterParams:
                 )
 
     @cached_property
-    def packed(self) -> tuple[float, float, float, float, float, float, float]:
-        """``(g, Jxx, Jyy, Jzz, h_R, l_T, k_D)`` as plain floats, for the numeric kernels."""
-        return (self.g, self.Jxx, self.Jyy, self.Jzz, self.h_R, self.l_T, self.k_D)
+    def packed(self) -> KernelParams:
+        """The dynamics parameters ``(g, Jxx, Jyy, Jzz, h_R, l_T, k_D)`` as a :class:`KernelParams`."""
+        return KernelParams(self.g, self.Jxx, self.Jyy, self.Jzz, self.h_R, self.l_T, self.k_D)
 
     @property
     def u_min(self) -> np.ndarray:
