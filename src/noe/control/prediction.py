@@ -34,18 +34,24 @@ class Prediction:
     S: np.ndarray  # (N_P, 4, n_α) output response, k = 1 … N_P
 
 
+# The output map's one home: y = [n, e, h, ψ] with h = −d, each output ± one state.
+_OUTPUT_MAP = {Output.N: (State.N, 1.0), Output.E: (State.E, 1.0), Output.H: (State.D, -1.0),
+               Output.PSI: (State.PSI, 1.0)}
+OUTPUT_STATE = np.array([_OUTPUT_MAP[o][0] for o in Output], dtype=np.int64)
+"""State index of each output, in :class:`Output` order: y[o] = OUTPUT_SIGN[o] · x[OUTPUT_STATE[o]]."""
+OUTPUT_SIGN = np.array([_OUTPUT_MAP[o][1] for o in Output])
+"""±1 per output (h = −d).  Multiplying by ±1 is exact: every use gives the same bits as ±x."""
+
+
 def output_rows(X: np.ndarray) -> np.ndarray:
-    """Tracked outputs [n, e, h, ψ] of states X (..., 12); h = −d."""
-    return np.stack([X[..., State.N], X[..., State.E], -X[..., State.D], X[..., State.PSI]], axis=-1)
+    """Tracked outputs [n, e, h, ψ] (m, m, m, rad) of states X (..., 12); h = −d."""
+    return X[..., OUTPUT_STATE] * OUTPUT_SIGN
 
 
 def output_matrix() -> np.ndarray:
-    """C with y = C x for y = [n, e, h, ψ] (h = −d)."""
+    """C (4 × 12) with y = C x for y = [n, e, h, ψ] (h = −d)."""
     C = np.zeros((len(Output), len(State)))
-    C[Output.N, State.N] = 1.0
-    C[Output.E, State.E] = 1.0
-    C[Output.H, State.D] = -1.0
-    C[Output.PSI, State.PSI] = 1.0
+    C[np.arange(len(Output)), OUTPUT_STATE] = OUTPUT_SIGN
     return C
 
 

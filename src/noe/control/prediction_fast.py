@@ -28,15 +28,15 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from noe.control.prediction import Prediction
+from noe.control.prediction import OUTPUT_SIGN, OUTPUT_STATE, Prediction, output_rows
 from noe.vehicle import HelicopterParams
-from noe.vehicle.kernels import NU, NX, NXU, X_D, X_E, X_N, X_PSI, ZERO_WIND, rk4_sens_step
+from noe.vehicle.kernels import NU, NX, NXU, ZERO_WIND, rk4_sens_step
 
 HAVE_NUMBA = True
 """Always true: numba is a required dependency (``noe.vehicle.kernels`` will not import
 without it).  Kept until ``noe.control.mpc`` stops asking."""
 
-_N_OUT = 4
+_N_OUT = len(OUTPUT_STATE)
 
 
 @numba.njit(cache=True)
@@ -81,13 +81,11 @@ def _kernel(x0, U0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, X,
             v = g_val[p]
             for i in range(NX):
                 M[i, j] += Sa[i, NX + c] * v
-        # --- S_{k+1} = C M_{k+1}, outputs [n, e, h = −d, ψ] ------------------
+        # --- S_{k+1} = C M_{k+1}: output o is OUTPUT_SIGN[o] · state OUTPUT_STATE[o] --
         for jj in range(live):
             j = order[jj]
-            S[k, 0, j] = M[X_N, jj]
-            S[k, 1, j] = M[X_E, jj]
-            S[k, 2, j] = -M[X_D, jj]
-            S[k, 3, j] = M[X_PSI, jj]
+            for o in range(_N_OUT):
+                S[k, o, j] = OUTPUT_SIGN[o] * M[OUTPUT_STATE[o], jj]
         for jj in range(live, n_alpha):
             j = order[jj]
             for o in range(_N_OUT):
@@ -141,13 +139,7 @@ class FastPredictor:
         AB = np.empty((self.n_steps, NX, NXU))
         _kernel(x, U0, self.dt, self.pars, ZERO_WIND, self.g_ptr, self.g_row, self.g_col, self.g_val,
                 self.order, self.n_live, X0, S, AB, self._M, self._Mn)
-        Y0 = np.stack([X0[1:, X_N], X0[1:, X_E], -X0[1:, X_D], X0[1:, X_PSI]], axis=-1)
-        return Prediction(X0=X0, Y0=Y0, S=S), AB[:, :, :NX], AB[:, :, NX:]
+        return Prediction(X0=X0, Y0=output_rows(X0[1:]), S=S), AB[:, :, :NX], AB[:, :, NX:]
 
 
-def predict_fast(x: np.ndarray, U0: np.ndarray, G: np.ndarray, dt: float, params: HelicopterParams) -> Prediction:
-    """One-off compiled prediction (builds a FastPredictor for G; prefer one FastPredictor per G)."""
-    return FastPredictor(G, dt, params).predict(x, U0)
-
-
-__all__ = ["FastPredictor", "HAVE_NUMBA", "predict_fast"]
+__all__ = ["FastPredictor", "HAVE_NUMBA"]
