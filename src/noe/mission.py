@@ -28,9 +28,10 @@ EMBEDDED = {EMBEDDED_DEM: demo_dem_path}
 
 MAX_TERRAIN_NODES = 4_000_000
 """Largest local terrain grid a flight builds (≈ 32 MB per layer of spline coefficients)."""
-COMPUTE_S_PER_UPDATE = 2.5e-3
-"""Wall time per MPC update with the default settings (201 steps, 5 functions) and its ten plant steps,
-measured on the 2-core development machine (``noe bench``); scaled by steps × functions for an estimate."""
+COMPUTE_S_PER_UPDATE = 6e-3
+"""Wall time per MPC update with the default settings (201 steps, 5 functions) and its ten plant steps:
+the demo's 583 updates took ≈ 3.5 s (6.0 s with start-up) on the shared 2-core development machine at
+load 2.5.  Scaled by steps × functions, it gives the estimate printed before a flight."""
 
 
 @dataclass
