@@ -197,3 +197,24 @@ def test_real_command_exit_status_and_no_traceback(tmp_path):
                           text=True, timeout=60)
     assert proc.returncode == 2
     assert proc.stdout == "" and proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("suffix, magic", [(".jpg", b"\xff\xd8\xff"), (".pdf", b"%PDF"), (".svg", b"<?xml"),
+                                           (".PNG", b"\x89PNG")])
+def test_profile_figure_format_follows_the_suffix(tmp_path, adams_tile, suffix, magic):
+    out = tmp_path / f"p{suffix}"
+    result = run("profile", adams_tile, "--from", "46.20,-121.49", "--to", "46.18,-121.49", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert out.read_bytes().startswith(magic)
+
+
+@pytest.mark.parametrize("name", ["p.xyz", "p"])
+def test_profile_refuses_a_figure_suffix_it_cannot_write(tmp_path, adams_tile, name):
+    result = run("profile", adams_tile, "--from", "46.20,-121.49", "--to", "46.18,-121.49", "--out", tmp_path / name)
+    assert_one_line_error(result, "--out", ".png")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_terrain_help_lists_whole_descriptions():
+    listing = run("--help").output.split("Commands:")[1]
+    assert "..." not in listing, listing

@@ -59,7 +59,7 @@ def dem_summary(dem) -> dict:
     }
 
 
-@terrain.command()
+@terrain.command(short_help="CRS, bounds, post spacing, elevations and voids of FILE(s).")
 @click.argument("files", nargs=-1, required=True)
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object instead of text")
 @_voids_option
@@ -121,19 +121,21 @@ def _atomic(path: str, what: str):
             os.unlink(tmp)
 
 
-@terrain.command()
+@terrain.command(short_help="Elevation and terrain flight-path angle from --from to --to.")
 @click.argument("files", nargs=-1, required=True)
 @click.option("--from", "start", required=True, metavar="LAT,LON", help="start point, degrees")
 @click.option("--to", "end", required=True, metavar="LAT,LON", help="end point, degrees")
 @click.option("--ds", type=float, default=25.0, show_default=True, help="sample spacing along the path, m")
 @click.option("--spacing", type=float, default=None,
               help="local grid spacing, m [default: 25, coarser for paths whose box needs more than 4 M nodes]")
-@click.option("--out", type=click.Path(dir_okay=False), help="write the figure (PNG)")
+@click.option("--out", type=click.Path(dir_okay=False),
+              help="write the figure; its suffix picks the format (.png, .pdf, .svg, .jpg, ...)")
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False), help="write the samples (CSV)")
 @_voids_option
 def profile(files, start, end, ds, spacing, out, csv_path, voids) -> None:
     """Elevation and terrain flight-path angle along the geodesic from --from to --to over FILE(s)."""
     p0, p1 = _latlon(start, "--from"), _latlon(end, "--to")
+    out_format = _figure_format(out) if out else None
     if not (math.isfinite(ds) and ds > 0):
         raise ConfigError(f"--ds must be a positive distance in m, got {ds}")
     dem = read_dem(list(files), voids=voids)
@@ -167,7 +169,7 @@ def profile(files, start, end, ds, spacing, out, csv_path, voids) -> None:
     if out:
         fig = profile_figure(prof, p0, p1, dem.describe())
         with _atomic(out, "--out") as tmp:
-            fig.savefig(tmp, format="png", dpi=120)
+            fig.savefig(tmp, format=out_format, dpi=120)
     k = prof.argmax_abs_fpa
     click.echo(f"length {prof.length_m / 1000:.3f} km ({prof.s_m.size} samples every {ds:g} m, grid {h:g} m)")
     click.echo(f"max |terrain flight-path angle| {math.degrees(prof.max_abs_fpa_rad):.2f}° at s = "
@@ -176,6 +178,19 @@ def profile(files, start, end, ds, spacing, out, csv_path, voids) -> None:
     for label, path in (("figure", out), ("samples", csv_path)):
         if path:
             click.echo(f"{label} written to {path}")
+
+
+def _figure_format(path: str) -> str:
+    """The image format matplotlib writes for ``path``'s suffix (ConfigError for one it cannot write;
+    .pgf is left out: it needs a LaTeX installation)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = set(FigureCanvasBase.get_supported_filetypes()) - {"pgf"}
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in formats:
+        raise ConfigError(f"--out {path}: the suffix names the figure format; use one of "
+                          f"{', '.join('.' + f for f in sorted(formats))}")
+    return suffix
 
 
 def _grid_spacing(spacing, dn: float, de: float) -> float:
