@@ -6,11 +6,12 @@ from pathlib import Path
 
 import click
 
+from noe.errors import ConfigError
 from noe.studies import STUDIES, load_study
 from noe.studies.sweep import default_workers
 
 
-@click.command()
+@click.command(short_help="Regenerate a thesis study (or all) as CSV, PNG and markdown.")
 @click.argument("name", type=click.Choice([*STUDIES, "all"]))
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="reports/thesis", show_default=True,
               help="Folder for tables, figures and the markdown report.")
@@ -18,6 +19,8 @@ from noe.studies.sweep import default_workers
 @click.option("--quick", is_flag=True, help="A reduced sweep (smoke test), not the full study.")
 def study(name, out_dir, workers, quick):
     """Run study NAME and write CSV, PNG and a markdown section with the thesis' values beside ours."""
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {workers}")
     out = Path(out_dir)
     workers = workers or default_workers()
     names = STUDIES if name == "all" else (name,)
