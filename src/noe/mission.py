@@ -16,15 +16,14 @@ import numpy as np
 from noe.control.basis import BasisSpec, basis_matrix
 from noe.control.mpc import MPCConfig
 from noe.control.qp import make_solver
-from noe.errors import ConfigError
-from noe.scenario import EMBEDDED_DEM, Scenario, check_settings, resolve_dem_paths, speed_mps
+from noe.errors import ConfigError, TerrainError
+from noe.scenario import Scenario, check_settings, resolve_dem_paths, speed_mps
 from noe.sim import Route, RunResult, default_time_limit, run_closed_loop
 from noe.text import plural
-from noe.terrain import LocalFrame, LocalTerrain, demo_dem_path, read_dem
+from noe.terrain import LocalFrame, LocalTerrain, embedded_dem_paths, read_dem
 from noe.units import mps_to_kts
 from noe.vehicle import HelicopterParams
 
-EMBEDDED = {EMBEDDED_DEM: demo_dem_path}
 
 MAX_TERRAIN_NODES = 4_000_000
 """Largest local terrain grid a flight builds (≈ 32 MB per layer of spline coefficients)."""
@@ -82,9 +81,10 @@ def _dem_paths(scenario: Scenario) -> list[str]:
     out = []
     for item in resolve_dem_paths(scenario):
         if item.startswith("embedded:"):
-            if item not in EMBEDDED:
-                raise ConfigError(f"unknown embedded DEM {item!r}; available: {', '.join(EMBEDDED)}")
-            out.append(str(EMBEDDED[item]()))
+            try:
+                out += [str(p) for p in embedded_dem_paths(item)]
+            except TerrainError as exc:
+                raise ConfigError(str(exc)) from None
         else:
             out.append(item)
     return out

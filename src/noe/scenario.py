@@ -4,7 +4,8 @@ Schema (every key optional except where noted; unknown keys are errors)::
 
     [terrain]
     dem = ["path/to/n46.dt0", ...]   # relative to the scenario file; "embedded:jacksboro"
-                                     # is the real 3″ DEM that matplotlib ships (the default)
+                                     # is the real 3″ DEM that matplotlib ships (the default),
+                                     # "embedded:mt_adams" the thesis' DTED0 tiles w122/n45+n46
     spacing_m = 25.0                 # local grid spacing
     voids = "fill"                   # or "refuse"
     margin_m = 600.0                 # terrain kept around the route's bounding box

@@ -1,4 +1,4 @@
-"""Acceptance flights on the thesis' terrain (DTED0 Mt. Adams, ../shared/data).
+"""Acceptance flights on the thesis' terrain (DTED0 Mt. Adams, embedded in the package).
 
 Thresholds are the flight-core targets: at 10 kts mean |AGL error| ≤ 0.05 m and
 max ≤ 0.5 m (five times better than the thesis' Table 4-2: 0.25 m / 1.22 m);
@@ -24,9 +24,7 @@ pytestmark = pytest.mark.slow
 
 def flight(name: str, speed_kts: float):
     scenario = load_scenario(SCENARIOS / name)
-    dem = Path(scenario.source).parent / scenario.terrain.dem[0]
-    if not dem.resolve().is_file():
-        pytest.skip(f"real elevation data not found: {dem.resolve()}")
+    assert scenario.terrain.dem == ("embedded:mt_adams",)  # runs in any clone, no outside data
     return fly(prepare_flight(with_overrides(scenario, route={"speed_kts": speed_kts})))
 
 

@@ -28,7 +28,8 @@ Typical use::
     h = terrain.elevation(n, e); dh_dn, dh_de = terrain.gradient(n, e)
 """
 
-from noe.terrain.dem import VOID_POLICIES, DemMosaic, demo_dem_path, npz_dataset, read_dem
+from noe.terrain.dem import (EMBEDDED_DEMS, VOID_POLICIES, DemMosaic, demo_dem_path, embedded_dem_paths, npz_dataset,
+                             read_dem)
 from noe.terrain.geodesy import LocalFrame
 from noe.terrain.local import LocalTerrain, load_terrain
 from noe.terrain.profile import TerrainProfile, terrain_profile
@@ -49,6 +50,8 @@ __all__ = [
     "VOID_POLICIES",
     "Wave",
     "demo_dem_path",
+    "EMBEDDED_DEMS",
+    "embedded_dem_paths",
     "load_terrain",
     "npz_dataset",
     "read_dem",

@@ -66,6 +66,27 @@ def demo_dem_path() -> Path:
     return Path(matplotlib.cbook.get_sample_data("jacksboro_fault_dem.npz", asfileobj=False))
 
 
+def _package_data(*names: str) -> list[Path]:
+    from importlib import resources
+
+    return [Path(str(resources.files("noe.terrain").joinpath("data", *name.split("/")))) for name in names]
+
+
+EMBEDDED_DEMS = {
+    "embedded:jacksboro": lambda: [demo_dem_path()],
+    "embedded:mt_adams": lambda: _package_data("w122/n45.dt0", "w122/n46.dt0"),
+}
+"""Elevation data that ships with the package (provenance: ``noe/terrain/data/PROVENANCE.md``):
+a name usable wherever a DEM path is → its files."""
+
+
+def embedded_dem_paths(name: str) -> list[Path]:
+    """The files of an embedded DEM name such as ``embedded:mt_adams`` (TerrainError for an unknown name)."""
+    if name not in EMBEDDED_DEMS:
+        raise TerrainError(f"unknown embedded DEM {name!r}; available: {', '.join(EMBEDDED_DEMS)}")
+    return EMBEDDED_DEMS[name]()
+
+
 # --------------------------------------------------------------------------------------
 # The mosaic
 # --------------------------------------------------------------------------------------
