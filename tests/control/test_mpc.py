@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from noe.control import BasisMPC, MPCConfig, QPStatus
+from noe.control import BasisMPC, MPCConfig, QPStatus, UpdateStatus
 from noe.control.prediction import output_rows
 from noe.guidance import StraightLineReference
 from noe.sim import Route, initial_state, run_closed_loop
@@ -49,7 +49,7 @@ def test_nominal_plan_is_shifted_by_the_applied_controls():
     mpc, x, U0, _ = perturbed_setup(1)
     ref = StraightLineReference(Flat(0.0), (5000.0, 0.0), 10.0, 6.0).sample((x[State.N], x[State.E]), mpc.n_steps, 0.05)
     applied, info = mpc.step(x, ref)
-    assert info.status is QPStatus.OPTIMAL
+    assert info.status is UpdateStatus.OPTIMAL
     plan_after = mpc.plan
     n_u = mpc.config.update_steps
     assert applied.shape == (n_u, 4)

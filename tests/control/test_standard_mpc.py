@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from condensed import theta
-from noe.control import BasisMPC, BasisSpec, MPCConfig, QPStatus, StandardMPC, make_solver
+from noe.control import BasisMPC, BasisSpec, MPCConfig, QPStatus, StandardMPC, UpdateStatus, make_solver
 from noe.control.prediction import C_OUTPUT, output_rows, predict
 from noe.guidance import StraightLineReference
 from noe.guidance.reference import Output
@@ -87,7 +87,7 @@ def test_standard_mpc_optimum_matches_the_independent_condensed_qp_on_recorded_p
         ref = ref_gen.sample((x[State.N], x[State.E]), mpc.n_steps, CFG.dt)
         U0 = mpc.plan.copy()
         plan, info = mpc.step(x, ref)
-        assert info.status is QPStatus.OPTIMAL
+        assert info.status is UpdateStatus.OPTIMAL
         J, u_first = independent_qp(x, U0, ref, mpc)
         assert info.cost == pytest.approx(J, rel=1e-6)
         np.testing.assert_allclose(plan[0], u_first, rtol=1e-4, atol=1e-6)

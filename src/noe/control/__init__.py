@@ -1,7 +1,8 @@
-"""Controllers: the basis-function MPC, its control bases and QP solver adapters."""
+"""Controllers: the controller interface, the basis-function MPC, its control bases and QP solver adapters."""
 
 from noe.control.basis import FAMILIES, BasisSpec, basis_matrix
 from noe.control.constraints import QP_INF, OutputConstraints
+from noe.control.interface import Controller, UpdateInfo, UpdateStatus
 from noe.control.mpc import BasisMPC, CostForm, FloorForm, MPCConfig, MPCInfo, StandardMPC
 from noe.control.prediction import Prediction, output_rows, predict
 from noe.control.qp import DEFAULT_SOLVER, SOLVERS, QPSolution, QPStatus, installed_solvers, make_solver
@@ -11,6 +12,9 @@ __all__ = [
     "BasisSpec",
     "basis_matrix",
     "BasisMPC",
+    "Controller",
+    "UpdateInfo",
+    "UpdateStatus",
     "CostForm",
     "FloorForm",
     "MPCConfig",

@@ -45,14 +45,14 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
-from noe.control.mpc import MPCConfig, MPCInfo
+from noe.control.interface import UpdateInfo, UpdateStatus
+from noe.control.mpc import MPCConfig
 from noe.control.prediction import C_OUTPUT
-from noe.control.qp import QPStatus
 from noe.errors import ConfigError
 from noe.guidance.reference import Output, ReferenceHorizon
 from noe.units import wrap_angle
@@ -241,39 +241,46 @@ def longitudinal_model(speed_mps: float, params: HelicopterParams) -> LinearMode
 
 
 class LQRTracker:
-    """LQR tracking as a closed-loop controller with the MPC's interface.
+    """LQR tracking as a closed-loop controller (:class:`noe.control.interface.Controller`).
 
-    ``step(x, ref) -> (controls (1, 4), MPCInfo)``: the deviation from the
+    ``step(x, ref) -> (controls (1, 4), UpdateInfo)``: the deviation from the
     trim trajectory through the current position, the co-state over the
     reference horizon (redrawn at every step, like the MPC's), and eq. 30.
     It has no constraints: the controls are clipped to the actuator limits,
     and the floor is only observed by the simulation (a ground collision
-    ends the run).  ``config`` is the MPCConfig whose horizon, dt and
-    Q/R weights it uses, with N_U forced to 1 (full state feedback every
-    control step).
+    ends the run).  Horizon, dt and the Q/R weights are taken from ``like``
+    (an MPCConfig, so that LQR and MPC are compared on one cost); it is
+    updated every control step (N_U = 1, full state feedback).
     """
 
+    update_steps = 1
+
     def __init__(self, params: HelicopterParams, speed_mps: float, heading_rad: float,
-                 config: MPCConfig | None = None):
-        cfg = config or MPCConfig()
-        self.config = replace(cfg, update_steps=1)
+                 like: MPCConfig | None = None):
+        like = like or MPCConfig()
+        self.dt, self.horizon_s = like.dt, like.horizon_s
+        self.q_weights, self.r_weights = tuple(like.q_weights), tuple(like.r_weights)
         self.params = params
-        self.n_steps = self.config.n_steps
+        self.n_steps = like.n_steps
         self.model = helicopter_model(speed_mps, heading_rad, params)
-        Qy = np.diag(np.asarray(self.config.q_weights, float))
+        Qy = np.diag(np.asarray(self.q_weights, float))
         self.gain = lqr(self.model.A, self.model.B, self.model.C.T @ Qy @ self.model.C,
-                        np.diag(np.asarray(self.config.r_weights, float)))
-        self.costate = CostateIntegrator(self.gain, self.config.dt)
+                        np.diag(np.asarray(self.r_weights, float)))
+        self.costate = CostateIntegrator(self.gain, self.dt)
         self.v_trim_ned = np.array([speed_mps * math.cos(heading_rad), speed_mps * math.sin(heading_rad), 0.0])
         self.u_min, self.u_max = params.u_min, params.u_max
 
     def reset(self) -> None:
         """Stateless between steps: nothing to forget."""
 
-    def step(self, x: np.ndarray, ref: ReferenceHorizon, extra=None) -> tuple[np.ndarray, MPCInfo]:
+    def floor(self, ground_m: float, ref: ReferenceHorizon, j: int) -> float:
+        """No floor is enforced: the one in force is the terrain itself (m MSL)."""
+        return ground_m
+
+    def step(self, x: np.ndarray, ref: ReferenceHorizon, extra=None) -> tuple[np.ndarray, UpdateInfo]:
         t0 = time.perf_counter()
         x = np.asarray(x, float)
-        N, dt, m = self.n_steps, self.config.dt, self.model
+        N, dt, m = self.n_steps, self.dt, self.model
         t = np.arange(N + 1) * dt
         x_bar0 = m.x_trim.copy()
         x_bar0[[State.N, State.E, State.D]] = x[[State.N, State.E, State.D]]
@@ -291,8 +298,7 @@ class LQRTracker:
         dx[State.PSI] = wrap_angle(dx[State.PSI])
         u = m.u_trim + self.gain.control(dx, q[0])
         u = np.clip(u, self.u_min, self.u_max)
-        info = MPCInfo(status=QPStatus.OPTIMAL, qp_iterations=0, qp_time_s=0.0,
-                       iteration_time_s=time.perf_counter() - t0)
+        info = UpdateInfo(status=UpdateStatus.FEEDBACK, iteration_time_s=time.perf_counter() - t0)
         info.cost = float(dx @ self.gain.P @ dx + 2.0 * q[0] @ dx)  # x-dependent part of J*
         return u[None, :], info
 

@@ -38,9 +38,10 @@ import numpy as np
 
 from noe.control.basis import BasisSpec, basis_matrix
 from noe.control.constraints import QP_INF, OutputConstraints
+from noe.control.interface import UpdateInfo, UpdateStatus
 from noe.control.nominal import NOMINAL_FORMS, StabilisedNominal
 from noe.control.prediction import Prediction, predict
-from noe.control.prediction_fast import HAVE_NUMBA, FastPredictor
+from noe.control.prediction_fast import FastPredictor
 from noe.control.qp import DEFAULT_SOLVER, QPStatus, make_solver
 from noe.errors import ConfigError
 from noe.guidance.reference import Output, ReferenceHorizon
@@ -67,24 +68,66 @@ class FloorForm(str, enum.Enum):
     REFERENCE = "reference"  # under the reference points (thesis eq. 98)
 
 
+PREDICTIONS = ("compiled", "reference")
+
+
 @dataclass(frozen=True)
 class MPCConfig:
-    """Settings of the basis-function MPC (SI units)."""
+    """Settings of the basis-function MPC (SI units), in four groups (as acados separates a
+    problem's description from its solver): every field is a ``[mpc]`` key of a scenario (noe.scenario,
+    where ``dt`` and ``update_steps`` come from ``[sim] control_rate_hz`` and ``update_period_s``) and is
+    written to ``summary.json`` under ``settings.mpc`` (:meth:`to_dict`).
 
+    Problem — what is optimised:
+      ``horizon_s`` prediction horizon (s); ``dt`` control period (s); ``update_steps`` N_U, controls
+      applied per update; ``basis`` control basis (family, count, pole); ``q_weights`` output weights
+      [n, e, h, ψ] (h/n is the thesis' TF/TA τ); ``r_weights`` control weights [T_MR, θ_R, θ_P, T_TR];
+      ``cost_form`` "deviation" (u − u_trim) or "absolute" (u, thesis eq. 97).
+    Constraints — what must hold:
+      ``floor_form`` terrain under the floor "predicted" (at the predicted positions, linearised
+      with ∇T) or "reference" (thesis eq. 98); ``floor_margin_m`` extra clearance (m);
+      ``state_constraints`` "hard" or "soft" (one slack relaxes floor and output rows);
+      ``slack_weight`` cost per m and per m² of slack (soft only).
+    Algorithm — how the nonlinear problem is approximated:
+      ``nominal`` "shifted" (the previous plan, thesis §4.3.1) or "stabilised" (rolled out under
+      rate/bank feedback, noe.control.nominal); ``trust_region`` > 0: one update moves each control at
+      most this share of its range; ``prediction`` "compiled" (numba) or "reference" (pure Python,
+      same results).
+    Solver — how the QP is solved (none of these changes the solution):
+      ``solver`` QP adapter name (noe.control.qp.SOLVERS); ``prune`` drop rows that cannot be active;
+      ``shift_warm_start`` the previous working set shifted by N_U as the solver's guess;
+      ``simple_bounds`` the box basis' control rows as variable bounds.
+    """
+
+    # problem
     horizon_s: float = 10.0
     dt: float = 0.05
     update_steps: int = 10
     basis: BasisSpec = field(default_factory=BasisSpec)
-    solver: str = DEFAULT_SOLVER
-    q_weights: tuple[float, float, float, float] = (1.0, 1.0, 10.0, 10.0)  # n, e, h (=TF/TA), ψ
-    r_weights: tuple[float, float, float, float] = (0.1, 0.01, 0.01, 0.1)  # T_MR, θ_R, θ_P, T_TR
+    q_weights: tuple[float, float, float, float] = (1.0, 1.0, 10.0, 10.0)
+    r_weights: tuple[float, float, float, float] = (0.1, 0.01, 0.01, 0.1)
     cost_form: CostForm = CostForm.DEVIATION
+    # constraints
     floor_form: FloorForm = FloorForm.PREDICTED
     floor_margin_m: float = 0.0
-    state_constraints: str = "hard"  # "soft": one slack variable relaxes floor and output rows
-    slack_weight: float = 1e6  # cost per m and per m² of slack (soft form only)
-    trust_region: float = 0.0  # > 0: one update may move each control at most this share of its range
-    nominal: str = "shifted"  # thesis §4.3.1; "stabilised": see noe.control.nominal
+    state_constraints: str = "hard"
+    slack_weight: float = 1e6
+    # algorithm
+    nominal: str = "shifted"
+    trust_region: float = 0.0
+    prediction: str = "compiled"
+    # solver
+    solver: str = DEFAULT_SOLVER
+    prune: bool = True
+    shift_warm_start: bool = True
+    simple_bounds: bool = True
+
+    GROUPS = {
+        "problem": ("horizon_s", "dt", "update_steps", "basis", "q_weights", "r_weights", "cost_form"),
+        "constraints": ("floor_form", "floor_margin_m", "state_constraints", "slack_weight"),
+        "algorithm": ("nominal", "trust_region", "prediction"),
+        "solver": ("solver", "prune", "shift_warm_start", "simple_bounds"),
+    }
 
     def __post_init__(self):
         if not (self.dt > 0 and math.isfinite(self.dt)):
@@ -107,28 +150,33 @@ class MPCConfig:
             raise ConfigError(f"nominal must be one of {NOMINAL_FORMS}, got {self.nominal!r}")
         if not 0.0 <= self.trust_region <= 1.0:
             raise ConfigError(f"trust_region is a share of each control's range in [0, 1], got {self.trust_region}")
-        object.__setattr__(self, "cost_form", CostForm(self.cost_form))
-        object.__setattr__(self, "floor_form", FloorForm(self.floor_form))
+        if self.prediction not in PREDICTIONS:
+            raise ConfigError(f"prediction must be one of {PREDICTIONS}, got {self.prediction!r}")
+        for name, enum_type in (("cost_form", CostForm), ("floor_form", FloorForm)):
+            try:
+                object.__setattr__(self, name, enum_type(getattr(self, name)))
+            except ValueError:
+                allowed = ", ".join(repr(m.value) for m in enum_type)
+                raise ConfigError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}") from None
 
     @property
     def n_steps(self) -> int:
         """N_P: controls (and predicted outputs) along the horizon, 201 at the defaults."""
         return int(round(self.horizon_s / self.dt)) + 1
 
+    def to_dict(self) -> dict:
+        """Every field by group, as plain JSON values (the ``settings.mpc`` block of summary.json)."""
+        def plain(v):
+            if isinstance(v, enum.Enum):
+                return v.value
+            if isinstance(v, BasisSpec):
+                return {"family": v.family, "n_basis": v.n_basis, "pole": v.pole, "label": v.label()}
+            return list(v) if isinstance(v, tuple) else v
+        return {group: {name: plain(getattr(self, name)) for name in names} for group, names in self.GROUPS.items()}
 
-@dataclass
-class MPCInfo:
-    """What one MPC update did."""
 
-    status: QPStatus
-    qp_iterations: int
-    qp_time_s: float
-    iteration_time_s: float
-    cost: float = math.nan  # linearised horizon cost J at the optimum
-    n_active: int = 0
-    slack_m: float = 0.0  # largest predicted violation of a state constraint (soft form)
-    detail: str = ""
-    profile: dict[str, float] = field(default_factory=dict)  # seconds per stage (see PROFILE_STAGES)
+MPCInfo = UpdateInfo
+"""The MPC's per-update record is the controller interface's (noe.control.interface.UpdateInfo)."""
 
 
 PROFILE_STAGES = ("prediction", "cost", "rows", "qp", "bookkeeping")
@@ -136,9 +184,6 @@ PROFILE_STAGES = ("prediction", "cost", "rows", "qp", "bookkeeping")
 linearisation + response S; cost = condensing into H, g; rows = constraint assembly
 (terrain under the nominal, floor, extra, control bounds); qp = the adapter's solve
 call (its own setup/update included); bookkeeping = the rest (plan shift, cost, info)."""
-
-PREDICTIONS = ("compiled", "reference")
-
 
 class BasisMPC:
     """Real-time MPC of thesis §4.3: QP in the basis weights α, re-linearised each update."""
@@ -150,29 +195,25 @@ class BasisMPC:
         u_trim: np.ndarray,
         config: MPCConfig | None = None,
         solver=None,
-        prediction: str = "compiled",
-        prune: bool = True,
-        shift_warm_start: bool = True,
-        simple_bounds: bool = True,
         x_trim: np.ndarray | None = None,
+        **overrides,
     ):
-        """``prediction``: "compiled" (numba, ``noe.control.prediction_fast``; the default
-        when numba imports) or "reference" (the pure-Python oracle); same results.
-        ``prune``: drop rows that cannot be active (see ``_reach``); same solution.
-        ``shift_warm_start``: propose the previous working set shifted by N_U steps to
-        the QP solver (DAQP uses it); same solution.
-        ``simple_bounds``: pass control bounds of the box basis (StandardMPC) as bounds on
-        the variables instead of identity rows; same solution.
-        ``x_trim``: the trimmed state ``u_trim`` belongs to, for ``nominal="stabilised"``;
-        without it the feedback is designed at the first update, about level trim at
-        that state's speed."""
-        if prediction not in PREDICTIONS:
-            raise ConfigError(f"prediction must be one of {PREDICTIONS}, got {prediction!r}")
+        """``config``: every setting (see MPCConfig); ``overrides``: MPCConfig fields replaced for
+        this controller (e.g. ``prediction="reference"``), recorded in ``self.config``;
+        ``solver``: a QP adapter instance instead of the one ``config.solver`` names (e.g. a
+        recording or fallback wrapper).  ``x_trim``: the trimmed state ``u_trim`` belongs to, for
+        ``nominal="stabilised"``; without it the feedback is designed at the first update, about
+        level trim at that state's speed."""
         self.params = params
         self.terrain = terrain
-        self.config = config or MPCConfig()
+        try:
+            self.config = replace(config or MPCConfig(), **overrides)
+        except TypeError as exc:  # an unknown keyword
+            raise ConfigError(f"BasisMPC: {exc}; the settings are MPCConfig's fields") from None
         cfg = self.config
         self.n_steps = cfg.n_steps
+        self.update_steps = cfg.update_steps
+        self.dt = cfg.dt
         self.phi = basis_matrix(cfg.basis, self.n_steps, cfg.dt)  # (N_P, n_b)
         self.n_basis = self.phi.shape[1]
         self.n_alpha = N_CONTROL * self.n_basis
@@ -193,13 +234,13 @@ class BasisMPC:
         self.solver = solver if solver is not None else make_solver(cfg.solver)
         self.u_min = params.u_min
         self.u_max = params.u_max
-        self.prediction = prediction if HAVE_NUMBA else "reference"
+        self.prediction = cfg.prediction
         self._fast = FastPredictor(self.G, cfg.dt, params) if self.prediction == "compiled" else None
-        self.prune, self.shift_warm_start = prune, shift_warm_start
+        self.prune, self.shift_warm_start = cfg.prune, cfg.shift_warm_start
         self._stabilise = None
         if cfg.nominal == "stabilised" and x_trim is not None:
             self._stabilise = StabilisedNominal(x_trim, self.u_trim, cfg.dt, params)
-        self._init_structure(simple_bounds)
+        self._init_structure(cfg.simple_bounds)
         self.reset()
 
     def _init_structure(self, simple_bounds: bool) -> None:
@@ -259,6 +300,13 @@ class BasisMPC:
             return self._fast.predict(x, U0)
         return predict(x, U0, self.G, self.config.dt, self.params)
 
+    def floor(self, ground_m: float, ref: ReferenceHorizon, j: int) -> float:
+        """The altitude floor (m MSL) in force ``j`` control steps after an update, for the record:
+        the terrain under the vehicle (``ground_m``, predicted form) or under reference point j, plus
+        the margin."""
+        under = ground_m if self.config.floor_form is FloorForm.PREDICTED else ref.terrain[j]
+        return under + self.config.floor_margin_m
+
     def floor_rows(self, pred: Prediction, ref: ReferenceHorizon):
         """The altitude floor h_k ≥ T + margin at k = 1 … N_P as rows (A, lower) in α."""
         cfg, N = self.config, self.n_steps
@@ -274,7 +322,7 @@ class BasisMPC:
 
     def step(
         self, x: np.ndarray, ref: ReferenceHorizon, extra: OutputConstraints | None = None
-    ) -> tuple[np.ndarray | None, MPCInfo]:
+    ) -> tuple[np.ndarray | None, UpdateInfo]:
         """Solve one update at state ``x``; returns the N_U controls to apply and the info.
 
         ``extra`` adds linear output constraints (obstacles).  On a QP failure
@@ -342,13 +390,13 @@ class BasisMPC:
         t_rows = time.perf_counter()
         sol = self.solver.solve(H, g, A, lower, upper, n_bounds=n_bounds, warm=warm)
         t_qp = time.perf_counter()
-        info = MPCInfo(status=sol.status, qp_iterations=sol.iterations, qp_time_s=sol.solve_time_s,
-                       iteration_time_s=0.0, detail=sol.detail)
+        info = UpdateInfo(status=sol.status, qp_iterations=sol.iterations, qp_time_s=sol.solve_time_s,
+                          iteration_time_s=0.0, detail=sol.detail)
         info.profile = {"prediction": t_pred - t0, "cost": t_cost - t_pred, "rows": t_rows - t_cost,
                         "qp": t_qp - t_rows}
         if sol.status is not QPStatus.OPTIMAL or not np.all(np.isfinite(sol.z)):
             if sol.status is QPStatus.OPTIMAL:
-                info.status, info.detail = QPStatus.FAILED, "solver returned non-finite weights"
+                info.status, info.detail = UpdateStatus.FAILED, "solver returned non-finite weights"
             info.iteration_time_s = time.perf_counter() - t0
             return None, info
 
@@ -422,6 +470,7 @@ __all__ = [
     "MPCConfig",
     "MPCInfo",
     "PREDICTIONS",
+    "UpdateInfo",
     "PROFILE_STAGES",
     "StandardMPC",
     "TRACKED_OUTPUTS",

@@ -27,7 +27,8 @@ import time
 import numpy as np
 
 from noe.control.constraints import QP_INF, OutputConstraints
-from noe.control.mpc import MPCConfig, MPCInfo, StandardMPC
+from noe.control.interface import UpdateInfo, UpdateStatus
+from noe.control.mpc import MPCConfig, StandardMPC
 from noe.control.prediction import C_OUTPUT
 from noe.control.prediction_fast import FastPredictor
 from noe.control.qp import QPStatus
@@ -152,14 +153,14 @@ class MultistageMPC(StandardMPC):
         status = (QPStatus.OPTIMAL if out == st.PIQP_SOLVED else
                   QPStatus.INFEASIBLE if out in (st.PIQP_PRIMAL_INFEASIBLE, st.PIQP_DUAL_INFEASIBLE) else
                   QPStatus.MAX_ITER if out == st.PIQP_MAX_ITER_REACHED else QPStatus.FAILED)
-        info = MPCInfo(status=status, qp_iterations=int(res.info.iter), qp_time_s=t_qp - t_rows,
-                       iteration_time_s=0.0, detail=str(out))
+        info = UpdateInfo(status=status, qp_iterations=int(res.info.iter), qp_time_s=t_qp - t_rows,
+                          iteration_time_s=0.0, detail=str(out))
         info.profile = {"prediction": t_pred - t0, "cost": t_cost - t_pred, "rows": t_rows - t_cost,
                         "qp": t_qp - t_rows}
         w = np.array(res.x)
         if status is not QPStatus.OPTIMAL or not np.all(np.isfinite(w)):
             if status is QPStatus.OPTIMAL:
-                info.status, info.detail = QPStatus.FAILED, "solver returned non-finite values"
+                info.status, info.detail = UpdateStatus.FAILED, "solver returned non-finite values"
             self._solver_ms = None
             info.iteration_time_s = time.perf_counter() - t0
             return None, info

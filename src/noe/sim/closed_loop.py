@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from noe.control.interface import Controller, UpdateStatus
 from noe.control.mpc import BasisMPC, MPCConfig
-from noe.control.qp import QPStatus
 from noe.errors import ConfigError, TerrainError
 from noe.guidance.reference import StraightLineReference
 from noe.sim.metrics import flight_summary
@@ -107,6 +107,114 @@ def default_time_limit(route: Route) -> float:
     return 3.0 * route.length_m / route.speed_mps + 60.0
 
 
+class FlightRecorder:
+    """The rows a flight leaves: one per control step (time, state, control, reference, terrain,
+    floor), one per controller update (the MPC log), and the least clearances seen on the way."""
+
+    def __init__(self):
+        self.rows: dict[str, list] = {"t": [], "x": [], "u": [], "ref": [], "terrain": [], "floor": []}
+        self.updates = {c: [] for c in MPC_COLUMNS}
+        self.min_clearance = math.inf  # over samples (sample) and between them (chord checks)
+        self.obstacle_min: dict[int, float] = {}  # least chord clearance per obstacle checked
+
+    def sample(self, t, x, u, ref_row, ground, floor) -> None:
+        for key, value in zip(self.rows, (t, x, u, ref_row, ground, floor)):
+            self.rows[key].append(value)
+        self.min_clearance = min(self.min_clearance, -x[State.D] - ground)
+
+    def repeat_last(self, t, x, u, ground) -> None:
+        """The sample that ends a flight after a plant step: the reference and floor stay in force."""
+        self.sample(t, x, u, self.rows["ref"][-1], ground, self.rows["floor"][-1])
+
+    def update(self, t, info, wall_s: float) -> None:
+        for key, value in zip(MPC_COLUMNS, (t, info.status.value, info.qp_iterations, info.qp_time_s * 1e3,
+                                             wall_s * 1e3, info.cost, info.n_active)):
+            self.updates[key].append(value)
+
+    def result(self, status, message, route: Route, frame, settings, world, obstacles, agl_m) -> RunResult:
+        rows = self.rows
+        X = np.array(rows["x"])
+        latlon = (np.column_stack(frame.to_geodetic(X[:, State.N], X[:, State.E])) if frame is not None
+                  else np.full((len(X), 2), np.nan))
+        route_doc = {
+            "start_ne": list(route.start_ne), "goal_ne": list(route.goal_ne),
+            "capture_radius_m": route.capture_radius_m, "agl_m": route.agl_m, "speed_mps": route.speed_mps,
+            "length_m": route.length_m, "end_ne": [float(X[-1, State.N]), float(X[-1, State.E])],
+            "end_time_s": float(rows["t"][-1]),
+        }
+        if frame is not None:
+            route_doc["end_latlon"] = [float(v) for v in latlon[-1]]
+        result = RunResult(
+            t=np.array(rows["t"]), x=X, u=np.array(rows["u"], dtype=float), ref=np.array(rows["ref"]),
+            terrain=np.array(rows["terrain"]), floor=np.array(rows["floor"]), latlon=latlon,
+            mpc={c: np.array(v) for c, v in self.updates.items()}, status=status, message=message,
+            settings=settings or {}, route=route_doc,
+        )
+        obstacle_doc = None
+        if world is not None:
+            neh = np.column_stack([X[:, State.N], X[:, State.E], -X[:, State.D]])
+            per = world.path_clearances(neh) if len(world) else np.zeros(0)
+            for i, c in self.obstacle_min.items():
+                per[i] = min(per[i], c)
+            obstacle_doc = {"count": len(world), "sensed": len(obstacles.known),
+                            "clearances_m": [float(c) for c in per], "kinds": [ob.kind for ob in world],
+                            "is_wire": [not hasattr(ob, "radius_m") for ob in world]}
+        result.summary = flight_summary(result, agl_m, self.min_clearance, obstacles=obstacle_doc)
+        return result
+
+
+# ------------------------------------------------------------------ exit checks
+# Each returns (RunStatus, message) when the flight ends there, else None.
+
+def reached_goal(x, t, goal, route: Route):
+    to_goal = float(np.hypot(*(goal - x[[State.N, State.E]])))
+    if to_goal <= route.capture_radius_m:
+        return RunStatus.REACHED_GOAL, f"reached the goal ({to_goal:.1f} m from it) at t = {t:.2f} s"
+    return None
+
+
+def diverged(x_next, t, where):
+    if not np.all(np.isfinite(x_next)) or max(abs(x_next[State.PHI]), abs(x_next[State.THETA])) > ATTITUDE_LIMIT_RAD:
+        return RunStatus.DIVERGED, f"non-finite state or attitude beyond ±80° at t = {t:.2f} s{where}"
+    return None
+
+
+def ground_collision(clearance, t, where):
+    if clearance < 0.0:
+        return RunStatus.GROUND_COLLISION, f"ground collision (clearance {clearance:.2f} m) at t = {t:.2f} s{where}"
+    return None
+
+
+def obstacle_collision(world, x_prev, x, t, recorder: FlightRecorder, where):
+    """Chord clearances to the obstacles near the vehicle (recorded), and a collision if one is < 0."""
+    if world is None or not len(world):
+        return None
+    near = world.near(x[State.N], x[State.E], NEAR_PAD_M)
+    if not near:
+        return None
+    p0 = (x_prev[State.N], x_prev[State.E], -x_prev[State.D])
+    per = world.chord_clearances(p0, (x[State.N], x[State.E], -x[State.D]), near)
+    for i, c in per.items():
+        recorder.obstacle_min[i] = min(recorder.obstacle_min.get(i, math.inf), c)
+    hit = min(per, key=per.get)
+    if per[hit] < 0.0:
+        ob = world.obstacles[hit]
+        return (RunStatus.OBSTACLE_COLLISION,
+                f"obstacle collision with {ob.kind} {ob.name} (clearance {per[hit]:.2f} m) at t = {t:.2f} s{where}")
+    return None
+
+
+def missed_goal(x, t, goal, route_unit, route: Route, where):
+    along = float(np.dot(goal - x[[State.N, State.E]], route_unit))
+    if along < -route.capture_radius_m:
+        return RunStatus.MISSED_GOAL, f"passed the goal outside the capture radius at t = {t:.2f} s{where}"
+    return None
+
+
+NEAR_PAD_M = 60.0
+"""Chord checks only for obstacles whose plan box, grown by this (m), holds the vehicle."""
+
+
 def run_closed_loop(
     terrain: TerrainSurface,
     route: Route,
@@ -115,7 +223,7 @@ def run_closed_loop(
     *,
     plant=None,
     solver=None,
-    controller=None,
+    controller: Controller | None = None,
     reference=None,
     x0: np.ndarray | None = None,
     frame=None,
@@ -124,33 +232,36 @@ def run_closed_loop(
     progress=None,
     obstacles=None,
 ) -> RunResult:
-    """Fly ``route`` over ``terrain`` with the basis-function MPC; never raises for a flight outcome.
+    """Fly ``route`` over ``terrain``; never raises for a flight outcome.
 
-    ``plant`` replaces the default truth model, ``solver`` the QP adapter
-    built from the config, ``controller`` the BasisMPC (anything with
-    ``n_steps`` and ``step(x, ref) -> (controls, MPCInfo)``, e.g. StandardMPC,
-    built with the trim of ``initial_state``) and ``reference`` the straight
-    line to the goal (anything with ``sample(position_ne, n_steps, dt)``);
-    ``x0`` replaces the default start (trimmed level flight at AGL over the
-    start, see ``initial_state``); ``frame`` (a LocalFrame) adds geodetic
-    positions; ``progress(fraction)`` is called after every MPC update with the
-    share of the route flown.  ``obstacles`` (a
-    :class:`noe.obstacles.ObstacleAvoidance`) senses at every MPC update,
-    shapes the reference and adds its output rows to the controller's QP, and
-    its ``world`` (the obstacles that exist) is checked for collisions.
+    The controller is ``controller`` (any :class:`noe.control.interface.Controller`, e.g. a
+    StandardMPC or an LQRTracker, built with the trim of ``initial_state``), or a BasisMPC built
+    from ``mpc_config`` and ``solver`` (a QP adapter instance) — giving both a controller and
+    those is an error.  ``plant`` replaces the default truth model (anything with
+    ``step(x, u) -> x_next``); ``reference`` the straight line to the goal (anything with
+    ``sample(position_ne, n_steps, dt)``); ``x0`` the default start (trimmed level flight at
+    AGL over the start, see ``initial_state``); ``frame`` (a LocalFrame) adds geodetic
+    positions; ``progress(fraction)`` is called after every update with the share of the
+    route flown.  ``obstacles`` (a :class:`noe.obstacles.ObstacleAvoidance`) senses at every
+    update, shapes the reference and adds its output rows to the controller's QP, and its
+    ``world`` (the obstacles that exist) is checked for collisions.
     """
+    if controller is not None and (solver is not None or (
+            mpc_config is not None and mpc_config != getattr(controller, "config", None))):
+        raise ConfigError("run_closed_loop: give a controller, or mpc_config/solver to build one, not both "
+                          "(the controller's own settings would silently win)")
     params = params or HelicopterParams()
-    cfg = controller.config if controller is not None else (mpc_config or MPCConfig())
     for label, (n, e) in (("start", route.start_ne), ("goal", route.goal_ne)):
         if not bool(np.all(terrain.contains(n, e))):
             raise ConfigError(f"the {label} point ({n:.1f} N, {e:.1f} E m) lies outside the terrain {terrain.bounds}")
-    dt, n_u = cfg.dt, cfg.update_steps
-    plant = plant or HelicopterPlant(params, dt)
     x, u_trim = initial_state(terrain, route, params)
     x_trim = x.copy()
     if x0 is not None:
         x = np.array(x0, dtype=float)
-    controller = controller or BasisMPC(params, terrain, u_trim, cfg, solver=solver, x_trim=x_trim)
+    controller = controller or BasisMPC(params, terrain, u_trim, mpc_config or MPCConfig(), solver=solver,
+                                        x_trim=x_trim)
+    dt, n_u = controller.dt, controller.update_steps
+    plant = plant or HelicopterPlant(params, dt)
     reference = reference or StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)
     time_limit_s = time_limit_s or default_time_limit(route)
     n_max = int(math.ceil(time_limit_s / dt))
@@ -160,18 +271,7 @@ def run_closed_loop(
     world = obstacles.world if obstacles is not None else None
     if obstacles is not None:
         obstacles.reset()
-    obstacle_min: dict[int, float] = {}  # least chord clearance per obstacle checked in the loop
-    NEAR_PAD_M = 60.0  # chord checks only for obstacles whose plan box (grown by this) holds the vehicle
-
-    rows: dict[str, list] = {"t": [], "x": [], "u": [], "ref": [], "terrain": [], "floor": []}
-    min_clearance = math.inf  # over samples (record) and between them (chord check below)
-    mpc_log = {c: [] for c in MPC_COLUMNS}
-
-    def record(t, x, u, ref_row, ground, floor):
-        nonlocal min_clearance
-        for key, value in zip(rows, (t, x, u, ref_row, ground, floor)):
-            rows[key].append(value)
-        min_clearance = min(min_clearance, -x[State.D] - ground)
+    rec = FlightRecorder()
 
     def where(x) -> str:
         text = f", at n = {x[State.N]:.1f} m, e = {x[State.E]:.1f} m"
@@ -180,14 +280,10 @@ def run_closed_loop(
             text += f" ({float(lat):.5f}, {float(lon):.5f})"
         return text
 
-    def floor_at(j, ground):
-        under = ground if cfg.floor_form.value == "predicted" else ref_h.terrain[j]
-        return under + cfg.floor_margin_m
-
-    status, message = RunStatus.TIME_LIMIT, f"time limit of {time_limit_s:.0f} s reached"
+    status, message = RunStatus.TIME_LIMIT, f"time limit of {time_limit_s:g} s reached"
     plan, ref_h = None, None
     u = u_trim.copy()  # control held when an update fails: the last applied (trim before the first)
-    t = 0.0
+    t, end = 0.0, None
     try:
         ground = float(terrain.elevation(x[State.N], x[State.E]))
         for k in range(n_max + 1):
@@ -195,111 +291,51 @@ def run_closed_loop(
             if j == 0:
                 ref_h = reference.sample((x[State.N], x[State.E]), controller.n_steps, dt)
                 wall = time.perf_counter()
+                extra = None
                 if obstacles is not None:
                     obstacles.sense((x[State.N], x[State.E], -x[State.D]), t)
                     ref_h, extra = obstacles.shape((x[State.N], x[State.E]), ref_h, dt)
-                    with quiet_fp():
-                        plan, info = controller.step(x, ref_h, extra)
-                else:
-                    with quiet_fp():
-                        plan, info = controller.step(x, ref_h)
-                for key, value in zip(MPC_COLUMNS, (t, info.status.value, info.qp_iterations, info.qp_time_s * 1e3,
-                                                     (time.perf_counter() - wall) * 1e3, info.cost, info.n_active)):
-                    mpc_log[key].append(value)
+                with quiet_fp():
+                    plan, info = controller.step(x, ref_h, extra) if extra is not None else controller.step(x, ref_h)
+                rec.update(t, info, time.perf_counter() - wall)
                 if plan is None:
-                    status = RunStatus.INFEASIBLE if info.status is QPStatus.INFEASIBLE else RunStatus.SOLVER_FAILURE
+                    status = (RunStatus.INFEASIBLE if info.status is UpdateStatus.INFEASIBLE
+                              else RunStatus.SOLVER_FAILURE)
                     message = f"MPC update failed ({info.status.value}: {info.detail}) at t = {t:.2f} s{where(x)}"
-                    record(t, x, u, ref_h.outputs()[0], ground, floor_at(0, ground))
+                    rec.sample(t, x, u, ref_h.outputs()[0], ground, controller.floor(ground, ref_h, 0))
                     break
                 if progress is not None:
                     done = route.length_m - float(np.hypot(*(goal - x[[State.N, State.E]])))
                     progress(max(0.0, done / route.length_m))
             u = plan[j]
-            record(t, x, u, ref_h.outputs()[j], ground, floor_at(j, ground))
-            to_goal = float(np.hypot(*(goal - x[[State.N, State.E]])))
-            if to_goal <= route.capture_radius_m:
-                status, message = RunStatus.REACHED_GOAL, f"reached the goal ({to_goal:.1f} m from it) at t = {t:.2f} s"
-                break
-            if k == n_max:
+            rec.sample(t, x, u, ref_h.outputs()[j], ground, controller.floor(ground, ref_h, j))
+            end = reached_goal(x, t, goal, route)
+            if end or k == n_max:
                 break
 
             with quiet_fp():
                 x_next = plant.step(x, u)
             t = (k + 1) * dt
-            if not np.all(np.isfinite(x_next)) or max(abs(x_next[State.PHI]), abs(x_next[State.THETA])) > ATTITUDE_LIMIT_RAD:
-                status, message = RunStatus.DIVERGED, f"diverged (non-finite state or attitude beyond ±80°) at t = {t:.2f} s{where(x)}"
+            end = diverged(x_next, t, where(x))
+            if end:
                 break
             clearance, ground_next = min_clearance_between(terrain, x, x_next)
-            min_clearance = min(min_clearance, clearance)
-            x, ground = x_next, ground_next
-            if clearance < 0.0:
-                record(t, x, u, rows["ref"][-1], ground, rows["floor"][-1])
-                status = RunStatus.GROUND_COLLISION
-                message = f"ground collision (clearance {clearance:.2f} m) at t = {t:.2f} s{where(x)}"
+            rec.min_clearance = min(rec.min_clearance, clearance)
+            x_prev, x, ground = x, x_next, ground_next
+            end = (ground_collision(clearance, t, where(x))
+                   or obstacle_collision(world, x_prev, x, t, rec, where(x))
+                   or missed_goal(x, t, goal, route_unit, route, where(x)))
+            if end:
+                rec.repeat_last(t, x, u, ground)
                 break
-            if world is not None and len(world):
-                x_prev = rows["x"][-1]
-                near = world.near(x[State.N], x[State.E], NEAR_PAD_M)
-                if near:
-                    p0 = (x_prev[State.N], x_prev[State.E], -x_prev[State.D])
-                    per = world.chord_clearances(p0, (x[State.N], x[State.E], -x[State.D]), near)
-                    for i, c in per.items():
-                        obstacle_min[i] = min(obstacle_min.get(i, math.inf), c)
-                    hit = min(per, key=per.get)
-                    if per[hit] < 0.0:
-                        record(t, x, u, rows["ref"][-1], ground, rows["floor"][-1])
-                        ob = world.obstacles[hit]
-                        status = RunStatus.OBSTACLE_COLLISION
-                        message = (f"obstacle collision with {ob.kind} {ob.name} (clearance {per[hit]:.2f} m) "
-                                   f"at t = {t:.2f} s{where(x)}")
-                        break
-            along = float(np.dot(goal - x[[State.N, State.E]], route_unit))
-            if along < -route.capture_radius_m:
-                record(t, x, u, rows["ref"][-1], ground, rows["floor"][-1])
-                status, message = RunStatus.MISSED_GOAL, f"passed the goal outside the capture radius at t = {t:.2f} s{where(x)}"
-                break
+        if end:
+            status, message = end
     except TerrainError as exc:
         who = "the vehicle" if not bool(terrain.contains(x[State.N], x[State.E])) else "the MPC's predicted trajectory"
         status, message = RunStatus.LEFT_TERRAIN, f"{who} left the terrain surface at t = {t:.2f} s{where(x)}: {exc}"
-        if not rows["t"] or rows["t"][-1] != t:
-            ref_row = rows["ref"][-1] if rows["ref"] else np.full(4, np.nan)
-            record(t, x, u, ref_row, ground, ground + cfg.floor_margin_m)
+        if not rec.rows["t"] or rec.rows["t"][-1] != t:
+            ref_row = rec.rows["ref"][-1] if rec.rows["ref"] else np.full(4, np.nan)
+            floor = controller.floor(ground, ref_h, 0) if ref_h is not None else ground
+            rec.sample(t, x, u, ref_row, ground, floor)
 
-    X = np.array(rows["x"])
-    U = np.array(rows["u"], dtype=float)
-    latlon = (
-        np.column_stack(frame.to_geodetic(X[:, State.N], X[:, State.E])) if frame is not None
-        else np.full((len(X), 2), np.nan)
-    )
-    route_doc = {
-        "start_ne": list(route.start_ne),
-        "goal_ne": list(route.goal_ne),
-        "capture_radius_m": route.capture_radius_m,
-        "agl_m": route.agl_m,
-        "speed_mps": route.speed_mps,
-        "length_m": route.length_m,
-        "end_ne": [float(X[-1, State.N]), float(X[-1, State.E])],
-        "end_time_s": float(rows["t"][-1]),
-    }
-    if frame is not None:
-        route_doc["end_latlon"] = [float(v) for v in latlon[-1]]
-    result = RunResult(
-        t=np.array(rows["t"]), x=X, u=U, ref=np.array(rows["ref"]), terrain=np.array(rows["terrain"]),
-        floor=np.array(rows["floor"]),
-        latlon=latlon, mpc={c: np.array(v) for c, v in mpc_log.items()}, status=status, message=message,
-        settings=settings or {}, route=route_doc,
-    )
-    obstacle_doc = None
-    if world is not None:
-        per = world.path_clearances(np.column_stack([X[:, State.N], X[:, State.E], -X[:, State.D]])) if len(world) else np.zeros(0)
-        for i, c in obstacle_min.items():
-            per[i] = min(per[i], c)
-        obstacle_doc = {
-            "count": len(world),
-            "sensed": len(obstacles.known),
-            "clearances_m": [float(c) for c in per],
-            "kinds": [ob.kind for ob in world],
-            "is_wire": [not hasattr(ob, "radius_m") for ob in world],
-        }
-    result.summary = flight_summary(result, route.agl_m, min_clearance, obstacles=obstacle_doc)
-    return result
+    return rec.result(status, message, route, frame, settings, world, obstacles, route.agl_m)
