@@ -74,6 +74,14 @@ def mpc_config_from(scenario: Scenario) -> MPCConfig:
         cost_form=m.cost_form,
         floor_form=m.floor_form,
         floor_margin_m=m.floor_margin_m,
+        state_constraints=m.state_constraints,
+        slack_weight=m.slack_weight,
+        nominal=m.nominal,
+        trust_region=m.trust_region,
+        prediction=m.prediction,
+        prune=m.prune,
+        shift_warm_start=m.shift_warm_start,
+        simple_bounds=m.simple_bounds,
     )
 
 
@@ -191,6 +199,7 @@ def prepare_flight(scenario: Scenario) -> PreparedFlight:
         "voids": scenario.terrain.voids,
         "time_limit_s": time_limit,
         "scenario": scenario.name,
+        "mpc": mpc.to_dict(),  # every MPCConfig field, by group
     }
     reference = build_reference(scenario, terrain, frame, route)
     settings["planner"] = scenario.guidance.planner

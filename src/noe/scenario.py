@@ -30,6 +30,10 @@ Schema (every key optional except where noted; unknown keys are errors)::
     tfta = 10.0                      # Q_h / Q_n (thesis τ)
     q_weights = [1, 1, 10, 10]       # [n, e, h, ψ]; overrides tfta when given
     r_weights = [0.1, 0.01, 0.01, 0.1]
+    state_constraints = "hard"       # or "soft"; slack_weight = 1e6
+    nominal = "shifted"              # or "stabilised"; trust_region = 0.0
+    prediction = "compiled"          # or "reference"; prune, shift_warm_start, simple_bounds = true
+                                     # (every key is an MPCConfig field: noe.control.mpc documents them)
 
     [sim]
     control_rate_hz = 20.0
@@ -69,6 +73,7 @@ import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
+from noe.control.mpc import MPCConfig
 from noe.errors import ConfigError
 from noe.units import kts_to_mps
 
@@ -94,20 +99,33 @@ class RouteSection:
     capture_radius_m: float = 10.0
 
 
+_MPC = MPCConfig()  # the defaults of every [mpc] key that is an MPCConfig field
+
+
 @dataclass(frozen=True)
 class MPCSection:
-    horizon_s: float = 10.0
-    update_period_s: float = 0.5
-    basis: str = "laguerre"
-    n_basis: int = 5
-    laguerre_pole: float = 0.97
-    solver: str = "daqp"
-    cost_form: str = "deviation"
-    floor_form: str = "predicted"
-    floor_margin_m: float = 0.0
-    tfta: float = 10.0
+    """[mpc]: MPCConfig's fields (defaults from it), with the horizon's timing and basis in TOML terms."""
+
+    horizon_s: float = _MPC.horizon_s
+    update_period_s: float = _MPC.dt * _MPC.update_steps  # → MPCConfig.update_steps with [sim] control_rate_hz
+    basis: str = _MPC.basis.family
+    n_basis: int = _MPC.basis.n_basis
+    laguerre_pole: float = _MPC.basis.pole
+    solver: str = _MPC.solver
+    cost_form: str = _MPC.cost_form.value
+    floor_form: str = _MPC.floor_form.value
+    floor_margin_m: float = _MPC.floor_margin_m
+    tfta: float = _MPC.q_weights[2] / _MPC.q_weights[0]  # Q_h / Q_n, thesis τ
     q_weights: tuple[float, ...] | None = None
-    r_weights: tuple[float, ...] = (0.1, 0.01, 0.01, 0.1)
+    r_weights: tuple[float, ...] = _MPC.r_weights
+    state_constraints: str = _MPC.state_constraints
+    slack_weight: float = _MPC.slack_weight
+    nominal: str = _MPC.nominal
+    trust_region: float = _MPC.trust_region
+    prediction: str = _MPC.prediction
+    prune: bool = _MPC.prune
+    shift_warm_start: bool = _MPC.shift_warm_start
+    simple_bounds: bool = _MPC.simple_bounds
 
 
 @dataclass(frozen=True)
@@ -177,6 +195,8 @@ LIMITS = {
     ("mpc", "laguerre_pole"): (0.0, 0.9999, "", "a Laguerre pole inside the unit circle"),
     ("mpc", "floor_margin_m"): (0.0, 100.0, "m", "extra clearance above the terrain floor"),
     ("mpc", "tfta"): (1e-6, 1e6, "", "a positive weight ratio"),
+    ("mpc", "slack_weight"): (1e-3, 1e12, "", "cost per m and m² of slack"),
+    ("mpc", "trust_region"): (0.0, 1.0, "", "a share of each control's range"),
     ("sim", "control_rate_hz"): (5.0, 200.0, "Hz", "plant steps and prediction steps grow with the rate"),
     ("sim", "time_limit_s"): (0.0, 86_400.0, "s", "0 means 3 × the nominal flight time + 60 s"),
     ("obstacles", "sensor_range_m"): (10.0, 2000.0, "m", "range of the obstacle sensor"),
@@ -196,6 +216,8 @@ FLAGS = {("terrain", "spacing_m"): "--spacing-m", ("terrain", "margin_m"): "--ma
 
 CHOICES = {("terrain", "voids"): ("fill", "refuse"), ("mpc", "cost_form"): ("deviation", "absolute"),
            ("mpc", "floor_form"): ("predicted", "reference"), ("guidance", "planner"): ("line", "spline"),
+           ("mpc", "state_constraints"): ("hard", "soft"), ("mpc", "nominal"): ("shifted", "stabilised"),
+           ("mpc", "prediction"): ("compiled", "reference"),
            ("obstacles", "avoid"): ("bounds", "waypoint"), ("obstacles", "wire_reference"): ("ramp", "step"),
            ("obstacles", "outside"): ("clip", "drop", "error")}
 """Keys that take one of a few words."""
@@ -287,7 +309,10 @@ def _coerce(section: str, cls, key: str, value):
             raise ConfigError(f"{where} must be a list of 4 numbers, got {value!r}")
         return tuple(float(v) for v in value)
     if isinstance(default, bool) or isinstance(value, bool):
-        raise ConfigError(f"{where} must be a {type(default).__name__}, got {value!r}")
+        if isinstance(default, bool) and isinstance(value, bool):
+            return value
+        raise ConfigError(f"{where} must be {'true or false' if isinstance(default, bool) else 'a number'}, "
+                          f"got {value!r}")
     if isinstance(default, str):
         if not isinstance(value, str):
             raise ConfigError(f"{where} must be a string, got {value!r}")
