@@ -25,7 +25,7 @@ Families (thesis §4.3.2.2):
                      horizon time t = i·dt in seconds (its Fig. 4-9 axis).
 - ``laguerre``       discrete Laguerre *functions* (Wang 2009, §3.2) with pole
                      ``a`` (default 0.97): l(i+1) = A_l l(i), l(0) = √β·[1, −a, a², …],
-                     β = 1 − a².  The default of noe (DESIGN.md).
+                     β = 1 − a².  The default of noe (docs/architecture.md).
 """
 
 from __future__ import annotations

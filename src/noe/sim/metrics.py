@@ -1,4 +1,4 @@
-"""Flight metrics, defined once (DESIGN.md "Metrics").
+"""Flight metrics, defined once (docs/architecture.md).
 
 - AGL error: (h − terrain) − AGL reference, at the vehicle's own position.
 - Clearance: h − terrain (the sim also checks between samples).

@@ -1,6 +1,6 @@
 """Terrain: elevation files → local NED terrain surface (elevation and gradient).
 
-Conventions (see DESIGN.md): local frame x north (``n``), y east (``e``) in
+Conventions (see docs/architecture.md): local frame x north (``n``), y east (``e``) in
 metres about a geodetic origin (:class:`LocalFrame`); elevation in metres
 above MSL, positive up; angles in rad.  The flight code depends only on
 :class:`TerrainSurface` (``elevation``, ``gradient``, ``bounds``,
