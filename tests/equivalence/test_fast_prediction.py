@@ -1,4 +1,5 @@
-"""The compiled prediction reproduces the pure-Python reference (the oracle) on recorded flights."""
+"""The compiled prediction reproduces the pure-Python reference (the oracle) on recorded flights
+(synthetic sine hills and Mt. Adams, see conftest.py)."""
 
 from __future__ import annotations
 
@@ -56,4 +57,7 @@ def test_standard_mpc_compiled_matches_reference_once(cases):
         mpc.plan = U0.copy()
         out.append(mpc.step(x, ref_h)[0])
     span = prepared.params.u_max - prepared.params.u_min
-    np.testing.assert_allclose(out[0] / span, out[1] / span, rtol=0, atol=1e-7)
+    # The 804-variable condensed QP amplifies the ~1e-12 differences of S: over all recorded
+    # updates the controls differ by 5e-8 … 4.5e-7 of the range on both terrains (1e-7 held on
+    # Mt. Adams' last update only by luck).  A wrong term would move them by percent.
+    np.testing.assert_allclose(out[0] / span, out[1] / span, rtol=0, atol=1e-6)
