@@ -1,6 +1,6 @@
 """Equations of motion of the generic helicopter and their analytic Jacobians.
 
-Per-unit-mass rigid body (DESIGN.md "Vehicle", thesis §2.2 eq. 5–12, in the
+Per-unit-mass rigid body (docs/architecture.md "Conventions", thesis §2.2 eq. 5–12, in the
 right-handed NED/FRD convention of this project):
 
     F_main = T_MR [cos θR sin θP, sin θR, −cos θR cos θP]     (body, m/s²)
@@ -46,7 +46,8 @@ from noe.vehicle.params import (
     X_THETA, X_U, X_V, X_W, HelicopterParams,
 )
 
-_ZERO_WIND = (0.0, 0.0, 0.0)
+ZERO_WIND = (0.0, 0.0, 0.0)
+"""Calm air as the equations' ``wind`` argument: (w_n, w_e, w_d) in NED (m/s)."""
 
 
 def _f_core(x, uc, pars, wind):
@@ -335,7 +336,7 @@ def _as_list(a, n, what):
 
 def _wind_tuple(wind_ned):
     if wind_ned is None:
-        return _ZERO_WIND
+        return ZERO_WIND
     return tuple(_as_list(wind_ned, 3, "wind_ned"))
 
 

@@ -47,14 +47,11 @@ except ImportError as exc:  # numba is a declared dependency: say how to get it
     ) from exc
 import numpy as np
 
-from noe.vehicle.dynamics import _f_core, _jac_core
+from noe.vehicle.dynamics import ZERO_WIND, _f_core, _jac_core
 from noe.vehicle.params import (
     NU, NX, NXU, U_THP, U_THR, U_TMR, U_TTR, X_D, X_E, X_N, X_P, X_PHI, X_PSI, X_Q, X_R, X_THETA, X_U,
     X_V, X_W, KernelParams,
 )
-
-ZERO_WIND = (0.0, 0.0, 0.0)
-"""Calm air, as the ``wind`` argument (m/s, NED)."""
 
 f = numba.njit(cache=True)(_f_core)
 """``f(x, u, pars, wind)`` → ẋ as a 12-tuple of floats (units of x per second)."""
