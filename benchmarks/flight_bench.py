@@ -20,19 +20,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import time
 from pathlib import Path
 
+from noe.bench.flight import DEFAULT_SCENARIO, THESIS_BASIS_MPC_S
+from noe.bench.machine import machine_name
 from noe.control.qp import make_solver
 from noe.mission import prepare_flight
 from noe.scenario import load_scenario
 from noe.sim import run_closed_loop
 from noe.sim.metrics import stats
-
-THESIS_BASIS_MPC_S = 0.0812
-"""Thesis Table 4-2: average optimizer time per iteration, MPC with 5 Laguerre bases."""
-DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "mt_adams.toml"
 
 
 def fly_timed(prepared, seconds: float, warm_start: bool) -> dict:
@@ -62,8 +59,7 @@ def run(scenario_path: Path = DEFAULT_SCENARIO, seconds: float = 120.0) -> dict:
     cold = fly_timed(prepared, seconds, warm_start=False)
     thesis_ms = THESIS_BASIS_MPC_S * 1e3
     return {
-        "machine": f"{platform.machine()} {platform.processor() or ''} {platform.python_implementation()} "
-                   f"{platform.python_version()}".strip(),
+        "machine": machine_name(),
         "scenario": str(scenario_path),
         "basis": prepared.mpc.basis.label(),
         "warm": warm,

@@ -9,7 +9,7 @@
 import json
 import sys
 
-from noe.cli.bench import markdown
+from noe.bench import markdown
 
 if __name__ == "__main__":
     with open(sys.argv[1]) as fh:

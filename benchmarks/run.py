@@ -1,5 +1,8 @@
-"""All benchmarks, one after the other (``make bench``): terrain queries, the flight, then
-``noe bench`` (MPC profile, solvers, peers)."""
+"""All benchmarks, one after the other (``make bench``): terrain queries, the flight (warm vs cold
+DAQP), then ``noe bench`` (MPC profile, solvers, peers; the library is ``noe.bench``).
+
+    python -m benchmarks.run [noe bench options]
+"""
 
 from __future__ import annotations
 
@@ -8,14 +11,15 @@ import sys
 from benchmarks import flight_bench, terrain_bench
 
 
-def main() -> None:
+def main(argv=None) -> None:
+    argv = sys.argv[1:] if argv is None else list(argv)
     for module in (terrain_bench, flight_bench):
         sys.argv = [module.__name__]
         module.main()
         print()
-    from noe.cli.bench import bench
+    from noe.cli import cli
 
-    bench([], standalone_mode=False)
+    cli.main(["bench", *argv], prog_name="noe")  # exits with noe's status (2 for bad options)
 
 
 if __name__ == "__main__":

@@ -100,3 +100,20 @@ def test_md_table_escapes_pipes_and_keeps_one_column_count():
 def test_md_table_refuses_rows_of_another_length():
     with pytest.raises(ValueError, match="cells"):
         md_table(["a", "b"], [[1, 2, 3]])
+
+
+def test_bench_markdown_tables_are_well_formed():
+    """``noe bench --markdown`` (the README's Performance tables) from the committed run, with a solver
+    and a peer that could not run for a reason holding a ``|``."""
+    import json
+
+    from noe.bench import markdown
+
+    fig = json.loads((REPO / "benchmarks" / "results" / "noe_bench_mt_adams.json").read_text())
+    fig["solvers"]["basis"].append({"solver": "qp|x", "error": "cannot import name 'a|b'"})
+    fig["peers"]["other"] = {"error": "ValueError: shape (1|2) mismatch"}
+    text = markdown(fig)
+    assert table_problems(text) == []
+    md = MarkdownIt("commonmark").enable("table")
+    assert [t.type for t in md.parse(text)].count("table_open") == 5
+    assert "cannot import name 'a|b'" in md.render(text)

@@ -1,8 +1,13 @@
-"""`noe bench --quick --json`: a smoke run; one JSON object with the documented keys (no timings asserted)."""
+"""`noe bench`: a smoke run prints one JSON object with the documented keys and no solver chatter
+(no timings asserted); bad options are one 'error:' line and exit 2; the library in ``noe.bench``
+imports without the CLI and without cycles."""
 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+import warnings
 from pathlib import Path
 
 import pytest
@@ -13,13 +18,23 @@ from noe.cli import cli
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "mt_adams.toml"
 
 
-def test_bench_quick_json_has_the_keys():
-    from noe.scenario import load_scenario
+def _have_scenario_data() -> bool:
+    from noe.bench.flight import prepare
+    from noe.errors import NoeError
 
-    scenario = load_scenario(SCENARIO)
-    if not (Path(scenario.source).parent / scenario.terrain.dem[0]).resolve().is_file():
+    try:
+        prepare(SCENARIO)
+    except NoeError:  # the elevation data is not here
+        return False
+    return True
+
+
+def test_bench_quick_json_has_the_keys_and_no_solver_chatter(capfd):
+    if not _have_scenario_data():
         pytest.skip("real elevation data not found")
+    capfd.readouterr()
     res = CliRunner().invoke(cli, ["bench", "--quick", "--json", "--no-peers"])
+    native = capfd.readouterr()  # what compiled code wrote to file descriptors 1 and 2
     assert res.exit_code == 0, res.output
     fig = json.loads(res.stdout)  # exactly one object
     for key in ("basis_mpc_iteration_ms", "standard_mpc_iteration_ms"):
@@ -28,3 +43,62 @@ def test_bench_quick_json_has_the_keys():
     assert fig["sim_realtime_factor"] > 0
     assert fig["peers"] == {}
     assert {row["solver"] for row in fig["solvers"]["basis"]} >= {"daqp"}
+    # OSQP's "Polishing not needed" and PIQP's unbounded-row warning used to flood the terminal
+    assert native.out == "" and native.err == "", native
+    assert res.stderr == ""
+
+
+def _refused(result, *fragments):
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    lines = [ln for ln in result.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.output
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (["--seconds", "-5"], ["--seconds", "-5"]),
+    (["--seconds", "0"], ["--seconds", "positive"]),
+    (["--standard-seconds", "nan"], ["--standard-seconds"]),
+    (["--scenario", "no/such/scenario.toml"], ["--scenario", "no such file"]),
+    (["--scenario", "."], ["--scenario", "folder"]),
+    (["--json", "--markdown"], ["--json", "--markdown"]),
+])
+def test_bench_refuses_bad_options_in_one_line(args, fragments):
+    _refused(CliRunner().invoke(cli, ["bench", "--no-peers", *args]), *fragments)
+
+
+def test_bench_refuses_a_scenario_that_is_not_one(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("x = [\n")
+    _refused(CliRunner().invoke(cli, ["bench", "--no-peers", "--scenario", str(bad)]), "not valid TOML")
+
+
+def test_noe_help_shows_the_whole_bench_description():
+    listing = CliRunner().invoke(cli, ["--help"]).output.split("Commands:")[1]
+    line = next(ln for ln in listing.splitlines() if ln.strip().startswith("bench "))
+    assert line.rstrip().endswith("beside the thesis and peers."), line
+
+
+def test_bench_library_imports_without_the_cli_and_without_cycles():
+    code = ("import sys, inspect; import noe.bench.peers as p; import noe.bench; "
+            "assert not [m for m in sys.modules if m.startswith('noe.cli')], 'noe.bench imported the CLI'; "
+            "assert 'inputs' not in inspect.signature(p.run_peers).parameters")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_peer_setup_filters_only_the_peers_own_warnings():
+    from noe.bench.peers import quiet_peer_setup
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        with quiet_peer_setup():
+            warnings.warn_explicit("The ONNX feature is not available.", UserWarning, "x.py", 1, module="do_mpc.sysid")
+            warnings.warn_explicit("casadi: a numpy function was called on a casadi value", FutureWarning,
+                                   "casadi.py", 913, module="casadi.casadi")
+            warnings.warn_explicit("ours", UserWarning, "y.py", 1, module="noe.control.mpc")
+        warnings.warn_explicit("casadi: a numpy function was called on a casadi value", FutureWarning,
+                               "casadi.py", 913, module="casadi.casadi")
+    assert [str(w.message)[:6] for w in seen] == ["ours", "casadi"]

@@ -249,16 +249,22 @@ def md_cell(v, fmt: str = "{:.3g}") -> str:
     return " ".join(text.replace("|", "\\|").split())
 
 
-def md_table(header: list[str], rows: list[list], fmt: str = "{:.3g}") -> str:
-    """A GFM table: header, delimiter and every row with the same number of cells (ValueError otherwise)."""
+def md_table(header: list[str], rows: list[list], fmt: str = "{:.3g}", align: str | None = None) -> str:
+    """A GFM table: header, delimiter and every row with the same number of cells (ValueError otherwise).
+
+    ``align``: one letter per column, ``l`` (left, the default) or ``r`` (right), e.g. ``"lrrr"``."""
     for i, r in enumerate(rows):
         if len(r) != len(header):
             raise ValueError(f"markdown table row {i} has {len(r)} cells for {len(header)} header cells")
+    align = align or "l" * len(header)
+    if len(align) != len(header) or set(align) - {"l", "r"}:
+        raise ValueError(f"align must be one of l/r per column ({len(header)} cells), got {align!r}")
 
     def line(cells):
         return "| " + " | ".join(md_cell(v, fmt) for v in cells) + " |"
 
-    return "\n".join([line(header), "|" + "---|" * len(header)] + [line(r) for r in rows])
+    delimiter = "|" + "".join("---:|" if a == "r" else "---|" for a in align)
+    return "\n".join([line(header), delimiter] + [line(r) for r in rows])
 
 
 def figure(width: float = 8.0, height: float = 4.5, nrows: int = 1, ncols: int = 1, **kw):

@@ -1,5 +1,7 @@
 """Peers for ``noe bench``: nonlinear MPCs of the same problem built with other tools.
 
+    python -m benchmarks.peers [--seconds S] [--scenario FILE]   (the peers alone, as JSON)
+
 Both peers fly the same closed loop as ours (``run_closed_loop``, same plant,
 reference, update rate) and solve, at every update, the *nonlinear* problem
 
@@ -22,15 +24,24 @@ the previous solution's positions exactly as our MPC does (FloorForm.PREDICTED):
 Each returns ``{iteration_ms, updates, agl_error_mean_abs_m, ours_agl_error_mean_abs_m,
 sim_time_s}`` or ``{error: why it could not run}``; ours is flown over the same
 simulated time for the AGL comparison.
+
+Building a peer imports do-mpc / CasADi and sets up their solvers; the
+warnings they raise there about themselves (do-mpc's optional features,
+CasADi's FutureWarning on do-mpc's numpy calls on CasADi values) are
+filtered for that construction only (``quiet_peer_setup``); IPOPT and
+sqpmethod are silenced by their own print options.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 import types
+import warnings
 
 import numpy as np
 
+from noe.bench.flight import fly
 from noe.control.mpc import MPCInfo
 from noe.control.qp import QPStatus
 from noe.guidance.reference import Output
@@ -40,12 +51,25 @@ from noe.vehicle.dynamics import _f_core
 from noe.vehicle.params import State
 
 
+@contextlib.contextmanager
+def quiet_peer_setup():
+    """Filter, for the duration of a peer's import and construction, the warnings do-mpc and CasADi
+    raise about themselves: do-mpc's UserWarnings on optional features not installed (ONNX, opcua,
+    PyTorch) and the SyntaxWarning of its source, CasADi's FutureWarning when do-mpc's setup calls a
+    numpy function on a CasADi value.  Warnings from anywhere else still show."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=UserWarning, module=r".*do_mpc")
+        warnings.filterwarnings("ignore", category=SyntaxWarning, module=r".*do_mpc")
+        warnings.filterwarnings("ignore", category=FutureWarning, module=r"casadi(\.|$)")
+        yield
+
+
 def casadi_dynamics(ca, params):
     """(f, F): CasADi functions ẋ = f(x, u) (the project's equations) and one RK4 step F(x, u, dt)."""
     shim = types.SimpleNamespace(sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt, tan=ca.tan)
     f_sym = types.FunctionType(_f_core.__code__, {**_f_core.__globals__, "math": shim}, "_f_core_casadi")
     x, u, h = ca.SX.sym("x", 12), ca.SX.sym("u", 4), ca.SX.sym("h")
-    pars = tuple(float(p) for p in params.packed)
+    pars = params.packed  # the equations' parameters as floats, by name (KernelParams)
 
     def rhs(xv, uv):
         return ca.vertcat(*f_sym([xv[i] for i in range(12)], [uv[i] for i in range(4)], pars, (0.0, 0.0, 0.0)))
@@ -65,6 +89,7 @@ class _PeerBase:
     def __init__(self, prepared, u_trim):
         self.config = prepared.mpc
         self.n_steps = prepared.mpc.n_steps
+        self.dt, self.update_steps = prepared.mpc.dt, prepared.mpc.update_steps
         self.params, self.terrain = prepared.params, prepared.terrain
         self.u_trim = np.asarray(u_trim, dtype=float)
         self.q = np.asarray(self.config.q_weights, dtype=float)
@@ -93,6 +118,10 @@ class _PeerBase:
         out = ref.outputs()[1 : self.n_steps + 1].copy()
         out[:, Output.PSI] = x[State.PSI] + wrap_angle(out[:, Output.PSI] - x[State.PSI])
         return out
+
+    def floor(self, ground_m, ref, j):
+        """The floor these peers enforce: the terrain under the vehicle plus the margin (m MSL)."""
+        return ground_m + self.config.floor_margin_m
 
     def step(self, x, ref):
         t0 = time.perf_counter()
@@ -262,9 +291,10 @@ def fly_peer(prepared, cls, seconds: float) -> dict:
 
     _, u_trim = initial_state(prepared.terrain, prepared.route, prepared.params)
     setup = time.perf_counter()
-    ctrl = cls(prepared, u_trim)
+    with quiet_peer_setup():
+        ctrl = cls(prepared, u_trim)
     setup = time.perf_counter() - setup
-    result = run_closed_loop(prepared.terrain, prepared.route, prepared.mpc, prepared.params,
+    result = run_closed_loop(prepared.terrain, prepared.route, params=prepared.params,
                              controller=ctrl, time_limit_s=seconds)
     times = np.array(ctrl.times) * 1e3
     return {
@@ -279,11 +309,9 @@ def fly_peer(prepared, cls, seconds: float) -> dict:
     }
 
 
-def run_peers(prepared, inputs=None, quick: bool = False, progress=None, seconds: float | None = None) -> dict:
+def run_peers(prepared, quick: bool = False, progress=None, seconds: float | None = None) -> dict:
     """Every peer that can run here, over ``seconds`` of simulated flight (one update quick, 15 s full)."""
     import importlib.util
-
-    from noe.cli.bench import fly
 
     say = progress or (lambda msg: None)
     seconds = seconds or (0.5 if quick else 15.0)
@@ -306,4 +334,5 @@ def run_peers(prepared, inputs=None, quick: bool = False, progress=None, seconds
     return out
 
 
-__all__ = ["CasadiRTI", "DoMPCPeer", "PEERS", "casadi_dynamics", "fly_peer", "run_peers"]
+__all__ = ["CasadiRTI", "DoMPCPeer", "PEERS", "casadi_dynamics", "fly_peer", "quiet_peer_setup", "run_peers"]
+
