@@ -55,6 +55,7 @@ def fly_timed(prepared, seconds: float, warm_start: bool) -> dict:
 def run(scenario_path: Path = DEFAULT_SCENARIO, seconds: float = 120.0) -> dict:
     """Both runs and the ratios, as one JSON-ready dict."""
     prepared = prepare_flight(load_scenario(scenario_path))
+    fly_timed(prepared, 1.0, warm_start=True)  # numba compile / cache load, BLAS warm-up: not timed
     warm = fly_timed(prepared, seconds, warm_start=True)
     cold = fly_timed(prepared, seconds, warm_start=False)
     thesis_ms = THESIS_BASIS_MPC_S * 1e3
