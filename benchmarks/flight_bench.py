@@ -30,6 +30,7 @@ from noe.mission import prepare_flight
 from noe.scenario import load_scenario
 from noe.sim import run_closed_loop
 from noe.sim.metrics import stats
+from noe.text import plural
 
 
 def fly_timed(prepared, seconds: float, warm_start: bool) -> dict:
@@ -87,7 +88,7 @@ def report(fig: dict) -> str:
         f"{fig['thesis_over_ours_iteration']:.1f}x on the whole iteration (rollout + linearisation + QP)",
         f"cold / warm QP (same run): {fig['cold_over_warm_qp']:.2f}x",
         f"closed loop: {w['sim_time_s']:.0f} s simulated in {w['wall_s']:.1f} s = "
-        f"{w['realtime_factor']:.1f}x real time ({w['updates']} updates, status {w['status']})",
+        f"{w['realtime_factor']:.1f}x real time ({plural(w['updates'], 'update')}, status {w['status']})",
     ]
     return "\n".join(lines)
 

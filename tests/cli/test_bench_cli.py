@@ -102,3 +102,17 @@ def test_peer_setup_filters_only_the_peers_own_warnings():
         warnings.warn_explicit("casadi: a numpy function was called on a casadi value", FutureWarning,
                                "casadi.py", 913, module="casadi.casadi")
     assert [str(w.message)[:6] for w in seen] == ["ours", "casadi"]
+
+
+def test_bench_report_counts_in_words():
+    from noe.bench import report
+
+    fig = json.loads((Path(__file__).resolve().parents[2] / "benchmarks" / "results" /
+                      "noe_bench_mt_adams.json").read_text())
+    flight = next(iter(fig["flights"].values()))
+    flight["updates"] = 1
+    peer = next(iter(fig["peers"].values()))
+    peer["updates"] = 1
+    text = report(fig)
+    assert "1 update," in text and "over 1 update (" in text
+    assert " 1 updates" not in text

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from noe.control.mpc import PROFILE_STAGES
 from noe.studies.common import md_table
+from noe.text import plural
 
 
 def _st(st: dict, width: int = 10) -> str:
@@ -36,8 +37,8 @@ def report(fig: dict) -> str:
               f"{'flight':34s}" + "".join(f"{s:>12s}" for s in PROFILE_STAGES) + f"{'total':>10s}"]
     for label, f in fig["flights"].items():
         lines.append(f"{label:34s}" + "".join(f"{f['profile_ms'][s]['median'] or 0:12.3f}" for s in PROFILE_STAGES)
-                     + f"{f['iteration_ms']['median'] or 0:10.3f}   {f['updates']} updates, {f['sim_time_s']:.1f} s, "
-                     f"{f['status']}")
+                     + f"{f['iteration_ms']['median'] or 0:10.3f}   {plural(f['updates'], 'update')}, "
+                     f"{f['sim_time_s']:.1f} s, {f['status']}")
     c = fig["compiled_over_reference_prediction"]
     lines.append(f"compiled / reference prediction: {c['basis']:.0f}x faster (basis), {c['standard']:.0f}x (standard)")
     for form, rows in fig["solvers"].items():
@@ -58,7 +59,7 @@ def report(fig: dict) -> str:
         else:
             r = p.get("peer_over_ours_iteration")
             lines.append(f"  {name}: iteration {_st(p['iteration_ms'])} ms (median, p95, max); mean |AGL error| "
-                         f"{p['agl_error_mean_abs_m']:.4f} m over {p['updates']} updates ({p['status']})"
+                         f"{p['agl_error_mean_abs_m']:.4f} m over {plural(p['updates'], 'update')} ({p['status']})"
                          + (f"; ours is {r:.0f}x faster" if r else ""))
     ours = next((p for p in fig["peers"].values() if "ours_agl_error_mean_abs_m" in p), None)
     if ours:

@@ -9,6 +9,7 @@ from noe.bench import peers as peer_bench
 from noe.bench.flight import DEFAULT_SCENARIO, THESIS_BASIS_MPC_S, THESIS_STANDARD_MPC_S, fly, prepare, replay
 from noe.bench.machine import load_average, machine_name
 from noe.control.qp import installed_solvers
+from noe.text import plural
 
 
 def _ratio(a, b):
@@ -43,7 +44,7 @@ def run(scenario: Path = DEFAULT_SCENARIO, quick: bool = False, seconds: float |
     solvers = {}
     for form, flight in (("basis", basis), ("standard", standard)):
         problems = flight.controller.inner.solver.problems
-        say(f"solver table, {form} form ({len(problems)} recorded QPs)")
+        say(f"solver table, {form} form ({plural(len(problems), 'recorded QP')})")
         names = installed_solvers()
         if quick and form == "standard":  # OSQP / ProxQP take seconds per 804-variable QP
             names = [n for n in names if n in ("daqp", "piqp")]
