@@ -76,9 +76,12 @@ def test_bench_refuses_a_scenario_that_is_not_one(tmp_path):
 
 
 def test_noe_help_shows_the_whole_bench_description():
-    listing = CliRunner().invoke(cli, ["--help"]).output.split("Commands:")[1]
-    line = next(ln for ln in listing.splitlines() if ln.strip().startswith("bench "))
-    assert line.rstrip().endswith("beside the thesis and peers."), line
+    # click cuts its own short help at the first ". " ("... on the Mt.") and at 45 characters;
+    # the listing of an 80-column `noe --help` has room for 65
+    short = cli.commands["bench"].get_short_help_str(limit=200)
+    assert short.endswith("beside the thesis and peers.") and len(short) <= 65, short
+    listing = CliRunner().invoke(cli, ["--help"], terminal_width=80).output.split("Commands:")[1]
+    assert short in listing
 
 
 def test_bench_library_imports_without_the_cli_and_without_cycles():

@@ -15,6 +15,7 @@ def test_study_refuses_a_worker_count_below_one(tmp_path, refused, workers):
 
 
 def test_noe_help_lists_study_whole():
-    listing = CliRunner().invoke(cli, ["--help"]).output.split("Commands:")[1]
-    line = next(ln for ln in listing.splitlines() if ln.strip().startswith("study "))
-    assert not line.rstrip().endswith("..."), line
+    short = cli.commands["study"].get_short_help_str(limit=200)
+    assert not short.endswith("...") and len(short) <= 65, short
+    listing = CliRunner().invoke(cli, ["--help"], terminal_width=80).output.split("Commands:")[1]
+    assert short in listing

@@ -23,7 +23,7 @@ def _positive(value, flag: str):
         raise ConfigError(f"{flag} must be a positive number of simulated seconds, got {value:g}")
 
 
-@click.command("bench", short_help="Time the MPC, its QP and the closed loop beside the thesis and peers.")
+@click.command("bench", short_help="Time MPC, QP and closed loop beside the thesis and peers.")
 @click.option("--json", "as_json", is_flag=True, help="Print exactly one JSON object.")
 @click.option("--markdown", "as_markdown", is_flag=True, help="Print the README's Performance tables.")
 @click.option("--quick", is_flag=True, help="A smoke run of a few seconds (figures not worth quoting).")
