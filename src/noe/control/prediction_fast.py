@@ -32,10 +32,6 @@ from noe.control.prediction import OUTPUT_SIGN, OUTPUT_STATE, Prediction, output
 from noe.vehicle import HelicopterParams
 from noe.vehicle.kernels import NU, NX, NXU, ZERO_WIND, rk4_sens_step
 
-HAVE_NUMBA = True
-"""Always true: numba is a required dependency (``noe.vehicle.kernels`` will not import
-without it).  Kept until ``noe.control.mpc`` stops asking."""
-
 _N_OUT = len(OUTPUT_STATE)
 
 
@@ -142,4 +138,4 @@ class FastPredictor:
         return Prediction(X0=X0, Y0=output_rows(X0[1:]), S=S), AB[:, :, :NX], AB[:, :, NX:]
 
 
-__all__ = ["FastPredictor", "HAVE_NUMBA"]
+__all__ = ["FastPredictor"]
