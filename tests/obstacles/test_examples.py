@@ -1,4 +1,4 @@
-"""The obstacle example scenario flies (DTED0 Mt. Adams; skipped without the shared data), and a
+"""The obstacle example scenario flies (DTED0 Mt. Adams, embedded in the package), and a
 two-seed smoke version of the study's campaign keeps its margins."""
 
 from __future__ import annotations
@@ -14,15 +14,9 @@ from noe.sim import RunStatus
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _need_data(scenario):
-    dem = Path(scenario.source).parent / scenario.terrain.dem[0]
-    if not dem.resolve().is_file():
-        pytest.skip(f"real elevation data not found: {dem.resolve()}")
-
-
 def test_mt_adams_obstacle_example():
     scenario = load_scenario(REPO / "scenarios" / "mt_adams_obstacles.toml")
-    _need_data(scenario)
+    assert scenario.terrain.dem == ("embedded:mt_adams",)  # flies in any clone
     prepared = prepare_flight(scenario)
     assert len(prepared.obstacles.world.wires) == 1 and len(prepared.obstacles.world.cylinders) == 4
     result = fly(prepared)

@@ -1,5 +1,5 @@
 """The generic helicopter of thesis §2.2: dynamics f(x, u, p), Jacobians, RK4
-with exact sensitivities, and trim.  Conventions in DESIGN.md and
+with exact sensitivities, and trim.  Conventions in docs/architecture.md and
 :mod:`noe.vehicle.dynamics`.
 
 ``dynamics``, ``jacobians``, ``rk4_step*`` and ``rollout*`` here check their

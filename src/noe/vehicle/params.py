@@ -1,4 +1,4 @@
-"""State/control indexing and the vehicle parameters (DESIGN.md, thesis §2.2).
+"""State/control indexing and the vehicle parameters (docs/architecture.md, thesis §2.2).
 
 State ``x = [u, v, w, p, q, r, φ, θ, ψ, n, e, d]`` (12):
 body velocities FRD (m/s), body rates (rad/s), Euler 3-2-1 angles (rad),
@@ -84,7 +84,7 @@ class KernelParams(NamedTuple):
 
 @dataclass(frozen=True)
 class HelicopterParams:
-    """Parameters of the generic per-unit-mass helicopter (defaults: DESIGN.md).
+    """Parameters of the generic per-unit-mass helicopter (defaults: docs/architecture.md).
 
     All quantities are per unit mass: forces are accelerations and inertias
     are radii of gyration squared.
