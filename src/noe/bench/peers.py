@@ -42,7 +42,7 @@ import warnings
 import numpy as np
 
 from noe.bench.flight import fly
-from noe.control.mpc import MPCInfo
+from noe.control.interface import OpenLoopCommands, UpdateInfo
 from noe.control.qp import QPStatus
 from noe.guidance.reference import Output
 from noe.sim.metrics import stats
@@ -83,7 +83,7 @@ def casadi_dynamics(ca, params):
     return f, F
 
 
-class _PeerBase:
+class _PeerBase(OpenLoopCommands):
     """What run_closed_loop needs from a controller, around ``solve(x, ref) -> U (N_P, 4)``."""
 
     def __init__(self, prepared, u_trim):
@@ -132,7 +132,7 @@ class _PeerBase:
         elapsed = time.perf_counter() - t0
         self.times.append(elapsed)
         status = QPStatus.OPTIMAL if ok else QPStatus.FAILED
-        info = MPCInfo(status=status, qp_iterations=0, qp_time_s=elapsed, iteration_time_s=elapsed, detail=detail)
+        info = UpdateInfo(status=status, qp_iterations=0, qp_time_s=elapsed, iteration_time_s=elapsed, detail=detail)
         if U is None:
             return None, info
         U = np.clip(U, self.params.u_min, self.params.u_max)

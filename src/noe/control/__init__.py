@@ -3,7 +3,7 @@
 from noe.control.basis import FAMILIES, BasisSpec, basis_matrix
 from noe.control.constraints import QP_INF, OutputConstraints
 from noe.control.interface import Controller, UpdateInfo, UpdateStatus
-from noe.control.mpc import BasisMPC, CostForm, FloorForm, MPCConfig, MPCInfo, StandardMPC
+from noe.control.mpc import BasisMPC, CostForm, FloorForm, MPCConfig, StandardMPC
 from noe.control.prediction import Prediction, output_rows, predict
 from noe.control.qp import DEFAULT_SOLVER, SOLVERS, QPSolution, QPStatus, installed_solvers, make_solver
 
@@ -18,7 +18,6 @@ __all__ = [
     "CostForm",
     "FloorForm",
     "MPCConfig",
-    "MPCInfo",
     "output_rows",
     "OutputConstraints",
     "Prediction",

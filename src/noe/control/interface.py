@@ -2,9 +2,12 @@
 
 A controller is updated every ``update_steps`` control periods (``dt`` s) from
 the state it is given, with the reference over its ``n_steps`` horizon
-samples; it returns the next ``update_steps`` controls (rows of
-[T_MR, θ_R, θ_P, T_TR]) and an :class:`UpdateInfo`, or ``None`` and an info
-whose status says why it has no controls.  The basis-function MPC
+samples; it returns the next ``update_steps`` commands and an
+:class:`UpdateInfo`, or ``None`` and an info whose status says why it has
+none.  At every control step j of the update the loop asks
+``actuate(j, x, commands)`` for the control to apply ([T_MR, θ_R, θ_P, T_TR])
+at the measured state x: an open-loop controller returns ``commands[j]``
+(:class:`OpenLoopCommands`), a pre-stabilised one adds its inner feedback.  The basis-function MPC
 (:class:`noe.control.mpc.BasisMPC`), the standard MPC in both forms and the
 LQR tracker (:class:`noe.control.lqr.LQRTracker`) implement it; the loop
 (:func:`noe.sim.run_closed_loop`) knows nothing else about them.
@@ -65,11 +68,25 @@ class Controller(Protocol):
     """The interface :func:`noe.sim.run_closed_loop` flies (see the module docstring)."""
 
     n_steps: int  # reference samples of the horizon, N_P
-    update_steps: int  # controls returned per update, N_U (applied one per dt)
+    update_steps: int  # commands returned per update, N_U (one per control step)
+    dt: float  # control period (s)
 
     def reset(self) -> None:
         """Forget everything from earlier updates (a new flight starts)."""
 
+    def actuate(self, j: int, x: np.ndarray, commands: np.ndarray) -> np.ndarray:
+        """The control (4,) to apply at control step j of the update, at measured state x (12)."""
+
+    def floor(self, ground_m: float, ref: "ReferenceHorizon", j: int) -> float:
+        """The altitude floor (m MSL) in force j steps into the update, for the record."""
+
     def step(self, x: np.ndarray, ref: "ReferenceHorizon",
              extra: "OutputConstraints | None" = None) -> tuple[np.ndarray | None, UpdateInfo]:
         """Controls (update_steps, 4) for state ``x`` (12) and the reference, or None and why."""
+
+
+class OpenLoopCommands:
+    """``actuate`` of a controller whose commands are the controls (applied open-loop)."""
+
+    def actuate(self, j: int, x: np.ndarray, commands: np.ndarray) -> np.ndarray:
+        return commands[j]

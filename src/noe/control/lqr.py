@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from noe.control.interface import UpdateInfo, UpdateStatus
+from noe.control.interface import OpenLoopCommands, UpdateInfo, UpdateStatus
 from noe.control.mpc import MPCConfig
 from noe.control.prediction import C_OUTPUT
 from noe.errors import ConfigError
@@ -240,7 +240,7 @@ def longitudinal_model(speed_mps: float, params: HelicopterParams) -> LinearMode
 # ---------------------------------------------------------------- closed-loop controller
 
 
-class LQRTracker:
+class LQRTracker(OpenLoopCommands):
     """LQR tracking as a closed-loop controller (:class:`noe.control.interface.Controller`).
 
     ``step(x, ref) -> (controls (1, 4), UpdateInfo)``: the deviation from the

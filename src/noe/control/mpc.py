@@ -38,7 +38,7 @@ import numpy as np
 
 from noe.control.basis import BasisSpec, basis_matrix
 from noe.control.constraints import QP_INF, OutputConstraints
-from noe.control.interface import UpdateInfo, UpdateStatus
+from noe.control.interface import OpenLoopCommands, UpdateInfo, UpdateStatus
 from noe.control.nominal import NOMINAL_FORMS, StabilisedNominal
 from noe.control.prediction import Prediction, predict
 from noe.control.prediction_fast import FastPredictor
@@ -175,17 +175,13 @@ class MPCConfig:
         return {group: {name: plain(getattr(self, name)) for name in names} for group, names in self.GROUPS.items()}
 
 
-MPCInfo = UpdateInfo
-"""The MPC's per-update record is the controller interface's (noe.control.interface.UpdateInfo)."""
-
-
 PROFILE_STAGES = ("prediction", "cost", "rows", "qp", "bookkeeping")
 """Stages of one update as timed in ``MPCInfo.profile``: prediction = nominal rollout +
 linearisation + response S; cost = condensing into H, g; rows = constraint assembly
 (terrain under the nominal, floor, extra, control bounds); qp = the adapter's solve
 call (its own setup/update included); bookkeeping = the rest (plan shift, cost, info)."""
 
-class BasisMPC:
+class BasisMPC(OpenLoopCommands):
     """Real-time MPC of thesis §4.3: QP in the basis weights α, re-linearised each update."""
 
     def __init__(
@@ -468,7 +464,6 @@ __all__ = [
     "CostForm",
     "FloorForm",
     "MPCConfig",
-    "MPCInfo",
     "PREDICTIONS",
     "UpdateInfo",
     "PROFILE_STAGES",

@@ -1,8 +1,10 @@
 """The closed loop: terrain + plant + reference + controller → a RunResult.
 
-Timing (thesis §4.2.1, §4.3.2.2): controls at 1/dt (20 Hz); the MPC is solved
-every N_U steps (0.5 s) from the true state (full state feedback) and its
-first N_U controls are applied open-loop until the next update.
+Timing (thesis §4.2.1, §4.3.2.2): controls at 1/dt (20 Hz); the controller is
+updated every N_U steps (0.5 s) from the true state (full state feedback), and
+at every step the control applied is ``controller.actuate(j, x, commands)``:
+the thesis' open-loop plan, or the plan plus the controller's inner feedback
+on the measured state (``noe.control.interface``).
 
 The run ends with exactly one RunStatus:
 reached goal (inside the capture radius), ground collision (clearance < 0 at
@@ -307,7 +309,7 @@ def run_closed_loop(
                 if progress is not None:
                     done = route.length_m - float(np.hypot(*(goal - x[[State.N, State.E]])))
                     progress(max(0.0, done / route.length_m))
-            u = plan[j]
+            u = controller.actuate(j, x, plan)
             rec.sample(t, x, u, ref_h.outputs()[j], ground, controller.floor(ground, ref_h, j))
             end = reached_goal(x, t, goal, route)
             if end or k == n_max:
