@@ -153,7 +153,7 @@ class FallbackSolver:
             if sol.status in (QPStatus.OPTIMAL, QPStatus.INFEASIBLE):
                 break
             if other.name == "osqp" and H.shape[0] > OSQP_MAX_VARS:
-                continue  # OSQP takes seconds on the 804-variable condensed QP (DESIGN.md)
+                continue  # OSQP takes seconds on the 804-variable condensed QP (docs/architecture.md)
             self.fallbacks += 1
             try:
                 sol2 = other.solve(H, g, A, lower, upper, *args, **kw)
@@ -199,7 +199,7 @@ def fly(job: dict) -> dict:
         controller = LQRTracker(params, route.speed_mps, route.heading_rad, cfg)
     else:
         raise ConfigError(f"unknown controller {kind!r}")
-    result = run_closed_loop(terrain, route, cfg, params, controller=controller, reference=reference, x0=x0,
+    result = run_closed_loop(terrain, route, params=params, controller=controller, reference=reference, x0=x0,
                              time_limit_s=job.get("time_limit_s"))
     x, t = result.x, result.t
     idx = np.arange(0, len(t), SERIES_EVERY)

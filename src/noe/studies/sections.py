@@ -140,7 +140,7 @@ def ramp_fly(job: dict) -> dict:
     from noe.control import BasisMPC
 
     controller = BasisMPC(params, terrain, np.asarray(u_trim), cfg, solver=common.FallbackSolver())
-    result = run_closed_loop(terrain, route, cfg, params, controller=controller, x0=x0)
+    result = run_closed_loop(terrain, route, params=params, controller=controller, x0=x0)
     end = float(result.x[-1, State.N])
     return {"status": result.status.value, "ok": bool(result.status.ok), "message": result.message,
             "fraction": max(0.0, min(1.0, end / route.goal_ne[0])),
