@@ -8,11 +8,19 @@ import pytest
 from noe.errors import ConfigError
 from noe.sim.plant import HelicopterPlant
 from noe.vehicle import Control, HelicopterParams, State, trim_forward, trim_hover
-from noe.vehicle.trim import _rot_bn  # body → NED rotation
 from noe.world import TruthPlant, mass_scaled
 
 PARAMS = HelicopterParams()
 DT = 0.05
+
+
+def _rot_bn(phi, theta, psi):
+    """Body → NED rotation Rz(ψ) Ry(θ) Rx(φ)."""
+    c, s = np.cos, np.sin
+    rz = np.array([[c(psi), -s(psi), 0.0], [s(psi), c(psi), 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[c(theta), 0.0, s(theta)], [0.0, 1.0, 0.0], [-s(theta), 0.0, c(theta)]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, c(phi), -s(phi)], [0.0, s(phi), c(phi)]])
+    return rz @ ry @ rx
 
 
 def wiggly_controls(u_trim, n, seed=0):
