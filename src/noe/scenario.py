@@ -31,6 +31,7 @@ Schema (every key optional except where noted; unknown keys are errors)::
     q_weights = [1, 1, 10, 10]       # [n, e, h, ψ]; overrides tfta when given
     r_weights = [0.1, 0.01, 0.01, 0.1]
     state_constraints = "hard"       # or "soft"; slack_weight = 1e6
+    inner_loop = "off"               # or "sas": the plan flown under an inner stabilising loop
     nominal = "shifted"              # or "stabilised"; trust_region = 0.0
     prediction = "compiled"          # or "reference"; prune, shift_warm_start, simple_bounds = true
                                      # (every key is an MPCConfig field: noe.control.mpc documents them)
@@ -120,6 +121,7 @@ class MPCSection:
     r_weights: tuple[float, ...] = _MPC.r_weights
     state_constraints: str = _MPC.state_constraints
     slack_weight: float = _MPC.slack_weight
+    inner_loop: str = _MPC.inner_loop
     nominal: str = _MPC.nominal
     trust_region: float = _MPC.trust_region
     prediction: str = _MPC.prediction
@@ -217,7 +219,7 @@ FLAGS = {("terrain", "spacing_m"): "--spacing-m", ("terrain", "margin_m"): "--ma
 CHOICES = {("terrain", "voids"): ("fill", "refuse"), ("mpc", "cost_form"): ("deviation", "absolute"),
            ("mpc", "floor_form"): ("predicted", "reference"), ("guidance", "planner"): ("line", "spline"),
            ("mpc", "state_constraints"): ("hard", "soft"), ("mpc", "nominal"): ("shifted", "stabilised"),
-           ("mpc", "prediction"): ("compiled", "reference"),
+           ("mpc", "prediction"): ("compiled", "reference"), ("mpc", "inner_loop"): ("off", "sas"),
            ("obstacles", "avoid"): ("bounds", "waypoint"), ("obstacles", "wire_reference"): ("ramp", "step"),
            ("obstacles", "outside"): ("clip", "drop", "error")}
 """Keys that take one of a few words."""

@@ -38,10 +38,11 @@ import numpy as np
 
 from noe.control.basis import BasisSpec, basis_matrix
 from noe.control.constraints import QP_INF, OutputConstraints
+from noe.control.inner_loop import InnerLoop
 from noe.control.interface import OpenLoopCommands, UpdateInfo, UpdateStatus
 from noe.control.nominal import NOMINAL_FORMS, StabilisedNominal
 from noe.control.prediction import Prediction, predict
-from noe.control.prediction_fast import FastPredictor
+from noe.control.prediction_fast import FastPredictor, max_tilt_inner
 from noe.control.qp import DEFAULT_SOLVER, QPStatus, make_solver
 from noe.errors import ConfigError
 from noe.guidance.reference import Output, ReferenceHorizon
@@ -69,6 +70,11 @@ class FloorForm(str, enum.Enum):
 
 
 PREDICTIONS = ("compiled", "reference")
+INNER_LOOPS = ("off", "sas")
+FLYABLE_TILT_RAD = math.radians(60.0)
+"""A plan whose rollout under the inner loop banks or pitches beyond this is scaled back (_flyable_step);
+the loop calls the flight diverged at 80°."""
+MIN_STEP_SCALE = 1.0 / 16.0
 
 
 @dataclass(frozen=True)
@@ -89,10 +95,12 @@ class MPCConfig:
       ``state_constraints`` "hard" or "soft" (one slack relaxes floor and output rows);
       ``slack_weight`` cost per m and per m² of slack (soft only).
     Algorithm — how the nonlinear problem is approximated:
-      ``nominal`` "shifted" (the previous plan, thesis §4.3.1) or "stabilised" (rolled out under
-      rate/bank feedback, noe.control.nominal); ``trust_region`` > 0: one update moves each control at
-      most this share of its range; ``prediction`` "compiled" (numba) or "reference" (pure Python,
-      same results).
+      ``inner_loop`` "off" (the thesis: the plan is predicted and flown open-loop) or "sas" (the
+      plan is a command flown under an inner stabilising feedback, in the prediction and in the
+      plant loop: noe.control.inner_loop); ``nominal`` "shifted" (the previous plan, thesis §4.3.1)
+      or "stabilised" (rolled out under rate/bank feedback, noe.control.nominal; "off" only);
+      ``trust_region`` > 0: one update moves each control at most this share of its range;
+      ``prediction`` "compiled" (numba) or "reference" (pure Python, same results).
     Solver — how the QP is solved (none of these changes the solution):
       ``solver`` QP adapter name (noe.control.qp.SOLVERS); ``prune`` drop rows that cannot be active;
       ``shift_warm_start`` the previous working set shifted by N_U as the solver's guess;
@@ -113,6 +121,7 @@ class MPCConfig:
     state_constraints: str = "hard"
     slack_weight: float = 1e6
     # algorithm
+    inner_loop: str = "off"
     nominal: str = "shifted"
     trust_region: float = 0.0
     prediction: str = "compiled"
@@ -125,7 +134,7 @@ class MPCConfig:
     GROUPS = {
         "problem": ("horizon_s", "dt", "update_steps", "basis", "q_weights", "r_weights", "cost_form"),
         "constraints": ("floor_form", "floor_margin_m", "state_constraints", "slack_weight"),
-        "algorithm": ("nominal", "trust_region", "prediction"),
+        "algorithm": ("inner_loop", "nominal", "trust_region", "prediction"),
         "solver": ("solver", "prune", "shift_warm_start", "simple_bounds"),
     }
 
@@ -150,6 +159,11 @@ class MPCConfig:
             raise ConfigError(f"nominal must be one of {NOMINAL_FORMS}, got {self.nominal!r}")
         if not 0.0 <= self.trust_region <= 1.0:
             raise ConfigError(f"trust_region is a share of each control's range in [0, 1], got {self.trust_region}")
+        if self.inner_loop not in INNER_LOOPS:
+            raise ConfigError(f"inner_loop must be one of {INNER_LOOPS}, got {self.inner_loop!r}")
+        if self.inner_loop != "off" and self.nominal == "stabilised":
+            raise ConfigError(f"nominal = {self.nominal!r} is a remedy of the open-loop form: with inner_loop = "
+                              f"{self.inner_loop!r} the nominal is already flown under feedback; use 'shifted'")
         if self.prediction not in PREDICTIONS:
             raise ConfigError(f"prediction must be one of {PREDICTIONS}, got {self.prediction!r}")
         for name, enum_type in (("cost_form", CostForm), ("floor_form", FloorForm)):
@@ -233,10 +247,16 @@ class BasisMPC(OpenLoopCommands):
         self.prediction = cfg.prediction
         self._fast = FastPredictor(self.G, cfg.dt, params) if self.prediction == "compiled" else None
         self.prune, self.shift_warm_start = cfg.prune, cfg.shift_warm_start
+        self.inner: InnerLoop | None = None
+        if cfg.inner_loop == "sas" and x_trim is not None:
+            self.inner = InnerLoop.design(x_trim, self.u_trim, cfg.dt, params)
+        # The closed loop's rows are W α, not G α: the reach argument of pruning and the simple
+        # bounds of the box basis hold for the open-loop form only.
+        self.prune = self.prune and cfg.inner_loop == "off"
         self._stabilise = None
         if cfg.nominal == "stabilised" and x_trim is not None:
             self._stabilise = StabilisedNominal(x_trim, self.u_trim, cfg.dt, params)
-        self._init_structure(cfg.simple_bounds)
+        self._init_structure(cfg.simple_bounds and cfg.inner_loop == "off")
         self.reset()
 
     def _init_structure(self, simple_bounds: bool) -> None:
@@ -291,10 +311,17 @@ class BasisMPC(OpenLoopCommands):
         self._last_sign = None
 
     def predict(self, x: np.ndarray, U0: np.ndarray) -> Prediction:
-        """Nominal rollout and output response (``noe.control.prediction``, or its compiled twin)."""
+        """Nominal rollout and output response (``noe.control.prediction``, or its compiled twin);
+        with the inner loop, U0 are commands flown under it."""
         if self._fast is not None:
-            return self._fast.predict(x, U0)
-        return predict(x, U0, self.G, self.config.dt, self.params)
+            return self._fast.predict(x, U0, self.inner)
+        return predict(x, U0, self.G, self.config.dt, self.params, inner=self.inner)
+
+    def actuate(self, j: int, x: np.ndarray, commands: np.ndarray) -> np.ndarray:
+        """The control at step j: the command, plus the inner feedback on the measured state x."""
+        if self.inner is None:
+            return commands[j]
+        return np.clip(self.inner.control(commands[j], x), self.u_min, self.u_max)
 
     def floor(self, ground_m: float, ref: ReferenceHorizon, j: int) -> float:
         """The altitude floor (m MSL) in force ``j`` control steps after an update, for the record:
@@ -326,30 +353,42 @@ class BasisMPC(OpenLoopCommands):
         """
         t0 = time.perf_counter()
         cfg, N = self.config, self.n_steps
+        if cfg.inner_loop == "sas" and self.inner is None:
+            speed = float(np.hypot(x[State.U], x[State.W]))
+            x_trim, u_trim = trim_forward(speed, 0.0, self.params)
+            self.inner = InnerLoop.design(np.asarray(x_trim), np.asarray(u_trim), cfg.dt, self.params)
         if cfg.nominal == "stabilised":
             if self._stabilise is None:
                 speed = float(np.hypot(x[State.U], x[State.W]))
                 x_trim, u_trim = trim_forward(speed, 0.0, self.params)
                 self._stabilise = StabilisedNominal(x_trim, u_trim, cfg.dt, self.params)
             self.plan = self._stabilise(x, self.plan)
-        U0 = self.plan
+        U0 = self.plan if cfg.nominal != "trim" else np.tile(self.u_trim, (N, 1))
         pred = self.predict(x, U0)
         t_pred = time.perf_counter()
         S = pred.S
         err0 = pred.Y0 - ref.outputs()[1 : N + 1]
         err0[:, Output.PSI] = wrap_angle(err0[:, Output.PSI])
 
+        # Applied controls U = U_app + Wα: the commands themselves (W = G) without the inner loop.
+        if self.inner is None:
+            U_app, A_control, H_control = U0, self.A_control, self.H_control
+        else:
+            U_app = pred.U
+            A_control = pred.W.reshape(N * N_CONTROL, self.n_alpha)
+            Ww = (pred.W * np.sqrt(self.r)[None, :, None]).reshape(-1, self.n_alpha)
+            H_control = 2.0 * Ww.T @ Ww
         # Cost ½ αᵀ H α + gᵀ α of J = Σ eᵀQe + Σ (u − u_ref)ᵀR(u − u_ref); factor 2 kept in H, g.
         Sw = (S * self._sqrt_q[None, :, None]).reshape(-1, self.n_alpha)
-        H = 2.0 * Sw.T @ Sw + self.H_control
+        H = 2.0 * Sw.T @ Sw + H_control
         g = 2.0 * Sw.T @ (err0 * self._sqrt_q).ravel()
-        du0 = U0 - self.u_ref
-        g += 2.0 * self.A_control.T @ (du0 * self.r).ravel()
+        du0 = U_app - self.u_ref
+        g += 2.0 * A_control.T @ (du0 * self.r).ravel()
         t_cost = time.perf_counter()
 
         # Rows: control bounds (hard), then state rows (floor, extra) that may be softened.
         A_floor, lower_floor = self.floor_rows(pred, ref)
-        lo_u, hi_u = self.u_min - U0, self.u_max - U0
+        lo_u, hi_u = self.u_min - U_app, self.u_max - U_app
         if cfg.trust_region > 0.0:
             # Step limit |δu| ≤ share · range keeps α where the linearisation about U₀ holds.
             reach = cfg.trust_region * (self.u_max - self.u_min)
@@ -367,7 +406,7 @@ class BasisMPC(OpenLoopCommands):
         A_state, lo_state, hi_state = np.vstack(state_A), np.concatenate(state_lo), np.concatenate(state_hi)
         n_bounds, warm = 0, None
         if self.soft:
-            H, g, A, lower, upper = self._with_slack(H, g, lo_u, hi_u, A_state, lo_state, hi_state)
+            H, g, A, lower, upper = self._with_slack(H, g, A_control, lo_u, hi_u, A_state, lo_state, hi_state)
             if self._simple:  # control rows → simple bounds on α (the slack keeps its row)
                 n_c, rv = self.A_control.shape[0], self._row_of_var
                 A, n_bounds = A[n_c:], self.n_alpha
@@ -378,7 +417,7 @@ class BasisMPC(OpenLoopCommands):
                 A, n_bounds = A_state, self.n_alpha
                 lo_u, hi_u = lo_u[self._row_of_var], hi_u[self._row_of_var]
             else:
-                A = np.vstack([self.A_control, A_state])
+                A = np.vstack([A_control, A_state])
             lower, upper = np.concatenate([lo_u, lo_state]), np.concatenate([hi_u, hi_state])
             if self.shift_warm_start and self._last_sign is not None:
                 warm = self._shifted_working_set(lower, upper)
@@ -399,8 +438,11 @@ class BasisMPC(OpenLoopCommands):
         alpha = sol.z[: self.n_alpha]
         if self.soft:
             info.slack_m = float(max(sol.z[-1], 0.0))
+        if self.inner is not None:
+            alpha = self._flyable_step(x, U0, alpha, info)
         plan = U0 + self.G @ alpha
-        np.clip(plan, self.u_min, self.u_max, out=plan)  # remove solver-tolerance overshoot only
+        if self.inner is None:  # commands are the controls: remove solver-tolerance overshoot only
+            np.clip(plan, self.u_min, self.u_max, out=plan)
         n_u = cfg.update_steps
         self.plan = np.vstack([plan[n_u:], np.repeat(plan[-1:], n_u, axis=0)])
         # Full (linearised) horizon cost J(α) = J(0) + ½αᵀHα + gᵀα (tracking and control terms).
@@ -416,6 +458,26 @@ class BasisMPC(OpenLoopCommands):
         self.last_prediction, self.last_alpha = pred, alpha
         return plan[:n_u], info
 
+    def _flyable_step(self, x: np.ndarray, U0: np.ndarray, alpha: np.ndarray, info: UpdateInfo) -> np.ndarray:
+        """α, or α scaled back (½, ¼, …) until the new plan flown under the inner loop keeps |φ|, |θ|
+        within FLYABLE_TILT_RAD over the horizon: the QP's step is exact only to first order, and a
+        step far beyond where the linearisation holds tips the nonlinear vehicle over (backtracking,
+        as an SQP's line search globalises its steps).  The scale used is ``info.detail``'s
+        ``step=…``; below MIN_STEP_SCALE the last scaled step is kept."""
+        inner, pars = self.inner, self.params.packed
+        scale = 1.0
+        while True:
+            plan = U0 + self.G @ (scale * alpha)
+            tilt = max_tilt_inner(np.asarray(x, dtype=float), np.ascontiguousarray(plan), self.config.dt, pars,
+                                  (0.0, 0.0, 0.0), np.ascontiguousarray(inner.K), inner.z_index, inner.z_trim,
+                                  self.u_min, self.u_max)
+            if tilt <= FLYABLE_TILT_RAD or scale <= MIN_STEP_SCALE:
+                break
+            scale *= 0.5
+        if scale < 1.0:
+            info.detail = f"step={scale:g}"
+        return scale * alpha
+
     def _shifted_working_set(self, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         """The previous update's active signs moved N_U steps earlier (per-step rows only);
         rows without a predecessor, extra rows and pruned (unbounded) sides start inactive."""
@@ -426,7 +488,7 @@ class BasisMPC(OpenLoopCommands):
         warm[(warm > 0) & (upper >= QP_INF / 2)] = 0
         return warm
 
-    def _with_slack(self, H, g, lo_u, hi_u, A_state, lo_state, hi_state):
+    def _with_slack(self, H, g, A_control, lo_u, hi_u, A_state, lo_state, hi_state):
         """QP data with one slack s ≥ 0 relaxing every state row by s, at cost w·s + ½·w·s².
 
         Each finite side of a state row becomes a one-sided row: a·α + s ≥ lo,
@@ -439,7 +501,7 @@ class BasisMPC(OpenLoopCommands):
         H_s = np.zeros((n + 1, n + 1))
         H_s[:n, :n], H_s[n, n] = H, w
         has_lo, has_hi = lo_state > -QP_INF / 2, hi_state < QP_INF / 2
-        rows = [np.hstack([self.A_control, np.zeros((self.A_control.shape[0], 1))]),
+        rows = [np.hstack([A_control, np.zeros((A_control.shape[0], 1))]),
                 np.hstack([A_state[has_lo], np.ones((has_lo.sum(), 1))]),
                 np.hstack([A_state[has_hi], -np.ones((has_hi.sum(), 1))]),
                 np.eye(1, n + 1, n)]

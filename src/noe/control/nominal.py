@@ -33,7 +33,8 @@ import scipy.linalg
 from noe.vehicle import HelicopterParams, State, rk4_step_sensitivity
 from noe.vehicle.kernels import ZERO_WIND, rk4_step
 
-NOMINAL_FORMS = ("shifted", "stabilised")
+NOMINAL_FORMS = ("shifted", "stabilised", "trim")
+"""shifted: thesis §4.3.1; stabilised: this module; trim: trim commands (the pre-stabilised MPC's c = 0)."""
 BODY = np.array([State.P, State.Q, State.R, State.PHI])
 """Body states the nominal feedback acts on: rates and bank.  Pitch, speed, sideslip and
 heading are left to the plan, so climbs, turns and target pointing are not fought."""

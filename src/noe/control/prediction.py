@@ -12,6 +12,16 @@ so that the tracked outputs y = [n, e, h, ψ] obey, to first order in α,
     Y_k = Y₀_k + S_k α,   S_k = C M_k,   k = 1 … N_P           (thesis eq. 71)
 
 (second-order error; ``tests/control/test_mpc.py`` checks it against rollouts).
+
+Pre-stabilised form (``inner`` an :class:`~noe.control.inner_loop.InnerLoop`):
+U₀ are the *commands* v; the rollout applies u_k = v_k − K(z(x_k) − z*) at every
+step, and the response carries the feedback,
+
+    W_k = G_k − K E M_k,   M_{k+1} = A_k M_k + B_k W_k,   U_k = U_k^applied + W_k α,
+
+so the cost and the control bounds act on the applied controls.  Without an
+inner loop W = G and the applied controls are U₀.
+
 This module is the reference implementation; a faster one must reproduce it.
 """
 
@@ -22,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from noe.guidance.reference import Output
-from noe.vehicle import HelicopterParams, State, rollout_sensitivity
+from noe.vehicle import HelicopterParams, State, rk4_step_sensitivity, rollout_sensitivity
 
 
 @dataclass
@@ -32,6 +42,8 @@ class Prediction:
     X0: np.ndarray  # (N_P + 1, 12) nominal states, k = 0 … N_P
     Y0: np.ndarray  # (N_P, 4) nominal outputs [n, e, h, ψ], k = 1 … N_P
     S: np.ndarray  # (N_P, 4, n_α) output response, k = 1 … N_P
+    U: np.ndarray | None = None  # (N_P, 4) controls the nominal applied (inner loop only; else the commands)
+    W: np.ndarray | None = None  # (N_P, 4, n_α) response of the applied controls (inner loop only; else G)
 
 
 # The output map's one home: y = [n, e, h, ψ] with h = −d, each output ± one state.
@@ -69,7 +81,25 @@ def response(Ad: np.ndarray, Bd: np.ndarray, G: np.ndarray) -> np.ndarray:
     return S
 
 
-def predict(x: np.ndarray, U0: np.ndarray, G: np.ndarray, dt: float, params: HelicopterParams) -> Prediction:
-    """Nominal rollout of U₀ from x and the response of its outputs to α (reference implementation)."""
-    X0, Ad, Bd = rollout_sensitivity(x, U0, dt, params)
-    return Prediction(X0=X0, Y0=output_rows(X0[1:]), S=response(Ad, Bd, G))
+def predict(x: np.ndarray, U0: np.ndarray, G: np.ndarray, dt: float, params: HelicopterParams,
+            inner=None) -> Prediction:
+    """Nominal rollout of U₀ from x and the response of its outputs to α (reference implementation);
+    with ``inner`` (an InnerLoop) U₀ are commands flown under the inner feedback (module docstring)."""
+    if inner is None:
+        X0, Ad, Bd = rollout_sensitivity(x, U0, dt, params)
+        return Prediction(X0=X0, Y0=output_rows(X0[1:]), S=response(Ad, Bd, G))
+    n_steps, n_alpha = G.shape[0], G.shape[2]
+    KE = inner.K @ inner.selector()
+    X0 = np.empty((n_steps + 1, len(State)))
+    X0[0] = x
+    U = np.empty((n_steps, G.shape[1]))
+    W = np.empty_like(G)
+    S = np.empty((n_steps, len(Output), n_alpha))
+    M = np.zeros((len(State), n_alpha))
+    for k in range(n_steps):
+        U[k] = inner.control(U0[k], X0[k])
+        X0[k + 1], Ad, Bd = rk4_step_sensitivity(X0[k], U[k], dt, params)
+        W[k] = G[k] - KE @ M
+        M = Ad @ M + Bd @ W[k]
+        S[k] = C_OUTPUT @ M
+    return Prediction(X0=X0, Y0=output_rows(X0[1:]), S=S, U=U, W=W)

@@ -30,7 +30,7 @@ import numpy as np
 
 from noe.control.prediction import OUTPUT_SIGN, OUTPUT_STATE, Prediction, output_rows
 from noe.vehicle import HelicopterParams
-from noe.vehicle.kernels import NU, NX, NXU, ZERO_WIND, rk4_sens_step
+from noe.vehicle.kernels import NU, NX, NXU, ZERO_WIND, rk4_sens_step, rk4_step
 
 _N_OUT = len(OUTPUT_STATE)
 
@@ -88,6 +88,95 @@ def _kernel(x0, U0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, X,
                 S[k, o, j] = 0.0
 
 
+@numba.njit(cache=True)
+def _kernel_inner(x0, V0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, K, z_index, z_trim,
+                  X, U, S, W, AB, M, Mn, Wk):
+    """The pre-stabilised prediction (noe.control.prediction, inner loop): fill X, U (applied nominal
+    controls), S, W (applied-control response) and AB; Wk (4, n_α) is a work buffer.
+
+    Per step: u_k = v_k − K (z(x_k) − z*); W_k = G_k − K E M_k; M_{k+1} = A_k M_k + B_k W_k."""
+    N = V0.shape[0]
+    n_alpha = M.shape[1]
+    nz = z_index.shape[0]
+    for i in range(NX):
+        X[0, i] = x0[i]
+    for i in range(NX):
+        for j in range(n_alpha):
+            M[i, j] = 0.0
+    for k in range(N):
+        for c in range(NU):
+            acc = V0[k, c]
+            for z in range(nz):
+                acc -= K[c, z] * (X[k, z_index[z]] - z_trim[z])
+            U[k, c] = acc
+        Sa = AB[k]
+        for i in range(NX):
+            for j in range(NXU):
+                Sa[i, j] = 0.0
+            Sa[i, i] = 1.0
+        rk4_sens_step(X[k], U[k], h, pars, wind, X[k + 1], Sa)
+        live = n_live[k]
+        # --- W_k = G_k − K E M_k on the live columns (permuted order) ---------
+        for c in range(NU):
+            for j in range(live):
+                acc = 0.0
+                for z in range(nz):
+                    acc -= K[c, z] * M[z_index[z], j]
+                Wk[c, j] = acc
+        for p in range(g_ptr[k], g_ptr[k + 1]):
+            Wk[g_row[p], g_col[p]] += g_val[p]
+        # --- M_{k+1} = A_k M_k + B_k W_k ---------------------------------------
+        for i in range(NX):
+            for j in range(live):
+                Mn[i, j] = 0.0
+            for m in range(NX):
+                a = Sa[i, m]
+                if a != 0.0:
+                    for j in range(live):
+                        Mn[i, j] += a * M[m, j]
+            for c in range(NU):
+                b = Sa[i, NX + c]
+                if b != 0.0:
+                    for j in range(live):
+                        Mn[i, j] += b * Wk[c, j]
+        for i in range(NX):
+            for j in range(live):
+                M[i, j] = Mn[i, j]
+        for jj in range(n_alpha):
+            j = order[jj]
+            if jj < live:
+                for o in range(_N_OUT):
+                    S[k, o, j] = OUTPUT_SIGN[o] * M[OUTPUT_STATE[o], jj]
+                for c in range(NU):
+                    W[k, c, j] = Wk[c, jj]
+            else:
+                for o in range(_N_OUT):
+                    S[k, o, j] = 0.0
+                for c in range(NU):
+                    W[k, c, j] = 0.0
+
+
+@numba.njit(cache=True)
+def max_tilt_inner(x0, V, h, pars, wind, K, z_index, z_trim, u_min, u_max):
+    """Largest |φ| or |θ| (rad) along the rollout of commands V (N, 4) from x0 flown under the inner
+    loop u = clip(v − K (z − z*)) — the plant's law, saturation included; inf if the state blows up."""
+    x = x0.copy()
+    u = np.empty(NU)
+    worst = max(abs(x[6]), abs(x[7]))
+    for k in range(V.shape[0]):
+        for c in range(NU):
+            acc = V[k, c]
+            for z in range(z_index.shape[0]):
+                acc -= K[c, z] * (x[z_index[z]] - z_trim[z])
+            u[c] = min(max(acc, u_min[c]), u_max[c])
+        rk4_step(x, u, h, pars, wind, x)
+        tilt = max(abs(x[6]), abs(x[7]))
+        if not tilt < 1e6:
+            return np.inf
+        worst = max(worst, tilt)
+    return worst
+
+
 class FastPredictor:
     """Built once for a basis G (N_P, 4, n_α); ``predict(x, U0)`` reuses its buffers.
 
@@ -118,10 +207,26 @@ class FastPredictor:
         self.g_val = G[ks, cs, js].copy()
         self._M = np.empty((NX, self.n_alpha))
         self._Mn = np.empty((NX, self.n_alpha))
+        self._Wk = np.empty((NU, self.n_alpha))
 
-    def predict(self, x: np.ndarray, U0: np.ndarray) -> Prediction:
-        """Nominal rollout of U₀ from x and the output response S (same as the reference ``predict``)."""
-        return self.predict_with_jacobians(x, U0)[0]
+    def predict(self, x: np.ndarray, U0: np.ndarray, inner=None) -> Prediction:
+        """Nominal rollout of U₀ from x and the output response S (same as the reference ``predict``);
+        with ``inner`` (an InnerLoop) U₀ are commands flown under the inner feedback."""
+        if inner is None:
+            return self.predict_with_jacobians(x, U0)[0]
+        x = np.ascontiguousarray(x, dtype=float)
+        V0 = np.ascontiguousarray(U0, dtype=float)
+        if x.shape != (NX,) or V0.shape != (self.n_steps, NU):
+            raise ValueError(f"x must be ({NX},) and U0 ({self.n_steps}, {NU}), got {x.shape} and {V0.shape}")
+        X0 = np.empty((self.n_steps + 1, NX))
+        U = np.empty((self.n_steps, NU))
+        S = np.empty((self.n_steps, _N_OUT, self.n_alpha))
+        W = np.empty((self.n_steps, NU, self.n_alpha))
+        AB = np.empty((self.n_steps, NX, NXU))
+        _kernel_inner(x, V0, self.dt, self.pars, ZERO_WIND, self.g_ptr, self.g_row, self.g_col, self.g_val,
+                      self.order, self.n_live, np.ascontiguousarray(inner.K), inner.z_index, inner.z_trim,
+                      X0, U, S, W, AB, self._M, self._Mn, self._Wk)
+        return Prediction(X0=X0, Y0=output_rows(X0[1:]), S=S, U=U, W=W)
 
     def predict_with_jacobians(self, x: np.ndarray, U0: np.ndarray) -> tuple[Prediction, np.ndarray, np.ndarray]:
         """The Prediction and the step Jacobians Ad (N, 12, 12), Bd (N, 12, 4) along it

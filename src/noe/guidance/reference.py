@@ -1,10 +1,27 @@
 """Reference trajectories over the prediction horizon (thesis §3.1, §3.3).
 
-The straight-line reference is redrawn at every MPC update from the vehicle's
-current horizontal position to the goal, sampled every control step at the
-nominal speed, with altitude = terrain + AGL and ψ from successive points
+Two lateral forms, both sampled every control step at the nominal speed, with
+altitude = terrain + AGL under the samples and ψ from successive points
 (eq. 13).  Sample k = 0 is the current time; k = 1 … N_P are the times at
 which the MPC's predicted outputs are compared with it.
+
+* :class:`StraightLineReference` — the thesis': a straight line redrawn at
+  every update from the vehicle's current position to the goal.  A heading
+  error becomes a jump of the ψ reference, and a drift off the route (wind) is
+  never corrected: the line is redrawn from wherever the vehicle is.
+* :class:`RouteLineReference` — the route line itself (start → goal, fixed),
+  joined from the vehicle's current position and course by a feasible turn:
+  a kinematic path at the nominal speed whose course χ follows the
+  vector-field guidance law of Nelson, Barber, McLain and Beard (*Vector field
+  path following for miniature air vehicles*, IEEE T-RO 23(3), 2007),
+
+      χ_d = χ_line − χ_∞ (2/π) atan(d / L),
+
+  (d the signed cross-track distance, χ_∞ the approach angle, L its length
+  scale) at a turn rate limited by the bank limit, |χ̇| ≤ g tan φ_max / V, and
+  approached with time constant τ.  So a large heading error or a corner is
+  flown as a bank-limited, rate-limited turn, and a cross-track error is
+  corrected back onto the line.
 """
 
 from __future__ import annotations
@@ -108,4 +125,67 @@ class StraightLineReference:
         e = start[1] + s * unit[1]
         ground = self.terrain.elevation(n, e)
         psi = np.full(n_steps + 1, math.atan2(unit[1], unit[0]))  # eq. 13 on a straight line
+        return ReferenceHorizon(n=n, e=e, h=ground + self.agl, psi=psi, terrain=ground)
+
+
+class RouteLineReference:
+    """The fixed route line start → goal, joined by a bank- and rate-limited turn (module docstring).
+
+    ``sample(position_ne, n_steps, dt, course=None)``: ``course`` (rad) is the vehicle's current course
+    over the ground (or heading when hovering); without it the path starts along the desired course.
+    """
+
+    def __init__(self, terrain: TerrainSurface, start_ne, goal_ne, speed_mps: float, agl_m: float, *,
+                 bank_limit_rad: float = math.radians(25.0), approach_rad: float = math.radians(60.0),
+                 approach_length_m: float | None = None, tau_s: float = 1.5, g: float = 9.80665):
+        if not speed_mps > 0.0 or not math.isfinite(speed_mps):
+            raise ConfigError(f"nominal speed must be a positive number of m/s, got {speed_mps}")
+        if not 0.0 < bank_limit_rad < math.radians(80.0):
+            raise ConfigError(f"bank limit must be in (0°, 80°), got {math.degrees(bank_limit_rad):g}°")
+        self.terrain = terrain
+        self.start = np.asarray(start_ne, dtype=float)
+        self.goal = np.asarray(goal_ne, dtype=float)
+        delta = self.goal - self.start
+        length = float(np.hypot(*delta))
+        if length < 1e-6:
+            raise ConfigError("the route line needs distinct start and goal points")
+        self.unit = delta / length
+        self.chi_line = math.atan2(self.unit[1], self.unit[0])
+        self.speed = float(speed_mps)
+        self.agl = float(agl_m)
+        self.turn_rate = g * math.tan(bank_limit_rad) / self.speed  # rad/s at the bank limit
+        self.chi_inf = float(approach_rad)
+        # L: the course reaches ~χ_∞/2 off the line at d = L; a turn radius or 3 s of flight, whichever is larger
+        self.length_m = approach_length_m or max(self.speed / self.turn_rate, 3.0 * self.speed)
+        self.tau = float(tau_s)
+
+    def cross_track(self, position_ne) -> float:
+        """Signed distance (m) of a point from the route line, positive to the right of its direction."""
+        rel = np.asarray(position_ne, dtype=float) - self.start
+        return float(-rel[0] * self.unit[1] + rel[1] * self.unit[0])
+
+    def desired_course(self, d: float) -> float:
+        """χ_d (rad) at cross-track distance d (m): the vector field toward the line."""
+        return self.chi_line - self.chi_inf * (2.0 / math.pi) * math.atan(d / self.length_m)
+
+    def sample(self, position_ne, n_steps: int, dt: float, course: float | None = None) -> ReferenceHorizon:
+        """Reference at k = 0 … n_steps, k·dt seconds ahead of now."""
+        p = np.asarray(position_ne, dtype=float).copy()
+        n, e, psi = np.empty(n_steps + 1), np.empty(n_steps + 1), np.empty(n_steps + 1)
+        chi = self.desired_course(self.cross_track(p)) if course is None else float(course)
+        step, max_turn = self.speed * dt, self.turn_rate * dt
+        n_min, n_max, e_min, e_max = self.terrain.bounds
+        inset = 1e-6 * max(n_max - n_min, e_max - e_min)  # queries exactly on the edge may fail
+        n_min, n_max, e_min, e_max = n_min + inset, n_max - inset, e_min + inset, e_max - inset
+        for k in range(n_steps + 1):
+            n[k], e[k], psi[k] = p[0], p[1], chi
+            d = -(p[0] - self.start[0]) * self.unit[1] + (p[1] - self.start[1]) * self.unit[0]
+            chi_d = self.chi_line - self.chi_inf * (2.0 / math.pi) * math.atan(d / self.length_m)
+            err = (chi_d - chi + math.pi) % (2.0 * math.pi) - math.pi
+            chi += min(max(err * dt / self.tau, -max_turn), max_turn)
+            # the next sample along the course, held inside the terrain rectangle
+            p[0] = min(max(p[0] + step * math.cos(chi), n_min), n_max)
+            p[1] = min(max(p[1] + step * math.sin(chi), e_min), e_max)
+        psi = np.unwrap(psi)
+        ground = self.terrain.elevation(n, e)
         return ReferenceHorizon(n=n, e=e, h=ground + self.agl, psi=psi, terrain=ground)

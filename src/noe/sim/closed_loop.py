@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import inspect
 import math
 import time
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ from noe.sim.metrics import flight_summary
 from noe.sim.plant import HelicopterPlant
 from noe.sim.result import MPC_COLUMNS, RunResult
 from noe.sim.status import RunStatus
-from noe.vehicle import HelicopterParams, State, trim_forward
+from noe.vehicle import HelicopterParams, State, course_over_ground, trim_forward
 
 ATTITUDE_LIMIT_RAD = math.radians(80.0)
 
@@ -265,6 +266,7 @@ def run_closed_loop(
     dt, n_u = controller.dt, controller.update_steps
     plant = plant or HelicopterPlant(params, dt)
     reference = reference or StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)
+    wants_course = "course" in inspect.signature(reference.sample).parameters  # turn-limited references
     time_limit_s = time_limit_s or default_time_limit(route)
     n_max = int(math.ceil(time_limit_s / dt))
     goal = np.asarray(route.goal_ne, dtype=float)
@@ -291,7 +293,11 @@ def run_closed_loop(
         for k in range(n_max + 1):
             j = k % n_u
             if j == 0:
-                ref_h = reference.sample((x[State.N], x[State.E]), controller.n_steps, dt)
+                if wants_course:
+                    ref_h = reference.sample((x[State.N], x[State.E]), controller.n_steps, dt,
+                                             course=course_over_ground(x))
+                else:
+                    ref_h = reference.sample((x[State.N], x[State.E]), controller.n_steps, dt)
                 wall = time.perf_counter()
                 extra = None
                 if obstacles is not None:

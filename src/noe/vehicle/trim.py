@@ -38,7 +38,8 @@ _ACC = slice(State.U, State.R + 1)  # rows of ẋ that are accelerations (V̇, �
 _VEL = slice(State.U, State.W + 1)
 
 
-def _rot_bn(phi, theta, psi):
+def body_to_ned(phi, theta, psi) -> np.ndarray:
+    """R (3 × 3) taking body (FRD) vectors to NED for Euler angles 3-2-1 (rad)."""
     sf, cf = math.sin(phi), math.cos(phi)
     st, ct = math.sin(theta), math.cos(theta)
     ss, cs = math.sin(psi), math.cos(psi)
@@ -49,12 +50,20 @@ def _rot_bn(phi, theta, psi):
     ])
 
 
+def course_over_ground(x, min_speed_mps: float = 1.0) -> float:
+    """Course (rad from north) of the ground velocity of state x; its heading ψ below ``min_speed_mps``."""
+    v = body_to_ned(x[State.PHI], x[State.THETA], x[State.PSI]) @ x[_VEL]
+    if math.hypot(v[0], v[1]) < min_speed_mps:
+        return float(x[State.PSI])
+    return math.atan2(v[1], v[0])
+
+
 def _state(z, psi, v_ned):
     x = np.zeros(N_STATE)
     x[State.PHI] = z[0]
     x[State.THETA] = z[1]
     x[State.PSI] = psi
-    x[_VEL] = _rot_bn(z[0], z[1], psi).T @ v_ned
+    x[_VEL] = body_to_ned(z[0], z[1], psi).T @ v_ned
     return x
 
 
