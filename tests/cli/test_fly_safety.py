@@ -168,3 +168,14 @@ def test_a_start_exactly_on_the_tile_edge_gets_a_sentence(tmp_path):
     line = one_error_line(invoke("--start", f"{south},{0.5 * (west + east)}", "--goal", DEMO_GOAL,
                                  "--out", str(tmp_path / "out"), "--no-plots"))
     assert "start point" in line and "edge of the terrain" in line and "(-" not in line.split("terrain")[-1]
+
+
+def test_a_binary_scenario_file_and_an_update_period_off_the_control_grid_are_refused(tmp_path):
+    binary = tmp_path / "s.toml"
+    binary.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
+    assert "is not a text file" in one_error_line(invoke(str(binary), "--out", str(tmp_path / "a"), "--no-plots"))
+    odd = tmp_path / "odd.toml"
+    odd.write_text('[route]\nstart = { lat = 36.2894, lon = -84.2291 }\ngoal = { lat = 36.2925, lon = -84.2267 }\n'
+                   "[mpc]\nupdate_period_s = 0.33\n")
+    assert "whole number (≥ 1) of control periods" in one_error_line(invoke(str(odd), "--out", str(tmp_path / "b"),
+                                                                            "--no-plots"))
