@@ -79,6 +79,7 @@ def make_result(status=RunStatus.REACHED_GOAL, *, record_agl=True, slow_update=N
         "iteration_ms": iteration_ms,
         "cost": rng.uniform(10, 50, m),
         "n_active": rng.integers(0, 5, m).astype(float),
+        "intervention": np.array([""] * m, dtype=object),
     }
     assert set(mpc) == set(MPC_COLUMNS)
     route = {"start_ne": [0.0, 0.0], "goal_ne": [300.0, 300.0], "capture_radius_m": 10.0,

@@ -58,6 +58,7 @@ class UpdateInfo:
     slack_m: float = 0.0  # largest predicted violation of a softened state constraint
     detail: str = ""
     profile: dict[str, float] = field(default_factory=dict)  # s per stage (noe.control.mpc.PROFILE_STAGES)
+    intervention: str = ""  # what a supervisor did (noe.control.supervisor): "", "relinearised", "backup", "resumed"
 
     def __post_init__(self):
         self.status = UpdateStatus(getattr(self.status, "value", self.status))

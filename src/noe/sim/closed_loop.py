@@ -131,7 +131,7 @@ class FlightRecorder:
 
     def update(self, t, info, wall_s: float) -> None:
         for key, value in zip(MPC_COLUMNS, (t, info.status.value, info.qp_iterations, info.qp_time_s * 1e3,
-                                             wall_s * 1e3, info.cost, info.n_active)):
+                                             wall_s * 1e3, info.cost, info.n_active, info.intervention)):
             self.updates[key].append(value)
 
     def result(self, status, message, route: Route, frame, settings, world, obstacles, agl_m) -> RunResult:

@@ -5,6 +5,8 @@
 - Tracking errors [n, e, h, ψ] against the reference in force (ψ wrapped).
 - Cross-track error: signed distance from the start–goal line.
 - Timing: MPC iteration and QP time as {median, p95, max} in ms.
+- Interventions of the supervisor (``noe.control.supervisor``): updates re-linearised,
+  backups engaged, resumptions, and the time flown in backup.
 """
 
 from __future__ import annotations
@@ -78,8 +80,25 @@ def flight_summary(result, agl_ref_m: float, min_clearance_m: float, obstacles: 
         "mpc_iteration_ms": stats(mpc["iteration_ms"]),
         "qp_ms": stats(mpc["qp_ms"]),
         "qp_iterations": stats(mpc["qp_iterations"]),
+        **intervention_summary(mpc, float(t[-1]) if t.size else 0.0),
         **obstacle_summary(obstacles),
     }
+
+
+def intervention_summary(mpc: dict, end_time_s: float) -> dict:
+    """``interventions``: {relinearised: updates re-linearised and retried, backup: times the backup
+    was engaged (a run of consecutive "backup" updates is one), resumed: times the inner controller
+    took over again}, and ``backup_s``: time flown in backup (from each backup update to the next
+    update, or to the end of the flight).  Zeros for a run without the column."""
+    marks = [str(v) for v in mpc.get("intervention", [])]
+    t = np.asarray(mpc["t"], dtype=float)
+    in_backup = np.array([m == "backup" for m in marks], dtype=bool)
+    engaged = int(np.count_nonzero(in_backup & ~np.concatenate([[False], in_backup[:-1]]))) if marks else 0
+    until = np.append(t[1:], end_time_s) if t.size else t
+    backup_s = float(np.sum((until - t)[in_backup])) if marks else 0.0
+    return {"interventions": {"relinearised": marks.count("relinearised"), "backup": engaged,
+                              "resumed": marks.count("resumed")},
+            "backup_s": backup_s}
 
 
 def obstacle_summary(obstacles: dict | None) -> dict:

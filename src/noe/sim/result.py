@@ -6,7 +6,9 @@ Files written by ``RunResult.save(dir)``:
   controls applied from that time on, the reference in force [n, e, h, ψ],
   terrain under the vehicle, AGL, altitude floor in force, geodetic position.
 - ``mpc.csv``        one row per MPC update: time, QP status, iterations,
-  QP and whole-iteration time (ms), horizon cost, active constraints.
+  QP and whole-iteration time (ms), horizon cost, active constraints, the
+  supervisor's intervention ("", "relinearised", "backup", "resumed";
+  ``noe.control.supervisor``).
 - ``summary.json``   status, metrics (``noe.sim.metrics``) and the settings used.
 """
 
@@ -29,7 +31,10 @@ REF_COLUMNS = ["ref_n", "ref_e", "ref_h", "ref_psi"]
 TRAJECTORY_COLUMNS = (
     ["t"] + STATE_COLUMNS + CONTROL_COLUMNS + REF_COLUMNS + ["terrain", "agl", "floor", "lat", "lon"]
 )
-MPC_COLUMNS = ["t", "status", "qp_iterations", "qp_ms", "iteration_ms", "cost", "n_active"]
+MPC_COLUMNS = ["t", "status", "qp_iterations", "qp_ms", "iteration_ms", "cost", "n_active", "intervention"]
+MPC_TEXT_COLUMNS = ("status", "intervention")
+MPC_DEFAULTS = {"intervention": ""}
+"""Value of a column a run written before it existed holds (``RunResult.load``)."""
 
 
 @dataclass
@@ -94,10 +99,16 @@ class RunResult:
 
         mpc = {c: [] for c in MPC_COLUMNS}
         with open(out / "mpc.csv") as fh:
-            next(fh)
+            header = next(fh).rstrip("\n").split(",")  # by name: older runs lack later columns
+            rows = 0
             for line in fh:
-                for c, v in zip(MPC_COLUMNS, line.rstrip("\n").split(",")):
-                    mpc[c].append(v if c == "status" else float(v))
+                rows += 1
+                for c, v in zip(header, line.rstrip("\n").split(",")):
+                    if c in mpc:
+                        mpc[c].append(v if c in MPC_TEXT_COLUMNS else float(v))
+        for c in MPC_COLUMNS:
+            if c not in header:
+                mpc[c] = [MPC_DEFAULTS.get(c, np.nan)] * rows
         mpc = {c: np.array(v) for c, v in mpc.items()}
         summary = {k: v for k, v in doc.items() if k not in ("format", "status", "message", "route", "settings")}
         return cls(
