@@ -79,14 +79,18 @@ def test_clearance_is_checked_between_samples():
 
 def test_wrong_plant_diverges_without_a_traceback():
     """Knocked into a roll rate, a plant with reversed cyclic rolls over: a named end, not a crash.
-    (Either the attitude passes 80° or the MPC's 10 s nominal rollout of the tumbling state
-    flies off the 200 km terrain first.)"""
+    (Either the attitude passes 80°, or the MPC's 10 s nominal rollout of the tumbling state
+    flies off the 200 km terrain, or the QP about that tumbling nominal is refused as unhealthy
+    (noe.control.supervisor.qp_health) first; supervised, only the physical end remains.)"""
     x0, _ = initial_state(Flat(50.0), SHORT, PARAMS)
     x0[State.P] = 0.3
     result = run_closed_loop(Flat(50.0), SHORT, plant=ReversedCyclicPlant(PARAMS, 0.05), x0=x0)
-    assert result.status in (RunStatus.DIVERGED, RunStatus.LEFT_TERRAIN)
+    assert (result.status in (RunStatus.DIVERGED, RunStatus.LEFT_TERRAIN)
+            or (result.status is RunStatus.SOLVER_FAILURE and "unhealthy QP" in result.message))
     assert result.t[-1] < 10.0 and "t = " in result.message
     assert np.all(np.isfinite(result.u))  # never NaN controls in the record
+    supervised = run_closed_loop(Flat(50.0), SHORT, plant=ReversedCyclicPlant(PARAMS, 0.05), x0=x0, supervise=True)
+    assert supervised.status is RunStatus.DIVERGED and np.all(np.isfinite(supervised.u))
 
 
 def test_a_wall_too_steep_to_climb_is_infeasible_with_time_and_place():

@@ -422,6 +422,13 @@ class BasisMPC(OpenLoopCommands):
             if self.shift_warm_start and self._last_sign is not None:
                 warm = self._shifted_working_set(lower, upper)
 
+        # ---- supervisor hook (noe.control.supervisor, issue 11): an unhealthy QP is not solved
+        from noe.control.supervisor import health_limits, qp_health
+        problem = qp_health(H, g, A, lower, upper, pred.S, pred.X0, health_limits(cfg.horizon_s, cfg.update_steps))
+        if problem is not None:
+            return None, UpdateInfo(status=UpdateStatus.FAILED, detail=f"unhealthy QP: {problem}",
+                                    iteration_time_s=time.perf_counter() - t0)
+        # ---- end of supervisor hook
         t_rows = time.perf_counter()
         sol = self.solver.solve(H, g, A, lower, upper, n_bounds=n_bounds, warm=warm)
         t_qp = time.perf_counter()

@@ -28,6 +28,7 @@ import numpy as np
 
 from noe.control.interface import Controller, UpdateStatus
 from noe.control.mpc import BasisMPC, MPCConfig
+from noe.control.supervisor import Supervisor
 from noe.errors import ConfigError, TerrainError
 from noe.guidance.reference import StraightLineReference
 from noe.sim.metrics import flight_summary
@@ -234,6 +235,7 @@ def run_closed_loop(
     settings: dict | None = None,
     progress=None,
     obstacles=None,
+    supervise: bool = False,
 ) -> RunResult:
     """Fly ``route`` over ``terrain``; never raises for a flight outcome.
 
@@ -247,7 +249,9 @@ def run_closed_loop(
     positions; ``progress(fraction)`` is called after every update with the share of the
     route flown.  ``obstacles`` (a :class:`noe.obstacles.ObstacleAvoidance`) senses at every
     update, shapes the reference and adds its output rows to the controller's QP, and its
-    ``world`` (the obstacles that exist) is checked for collisions.
+    ``world`` (the obstacles that exist) is checked for collisions.  ``supervise`` wraps the
+    controller in a :class:`noe.control.supervisor.Supervisor` (re-linearise, then a climb-away
+    backup, instead of ending the flight on a failed update).
     """
     if controller is not None and (solver is not None or (
             mpc_config is not None and mpc_config != getattr(controller, "config", None))):
@@ -263,6 +267,8 @@ def run_closed_loop(
         x = np.array(x0, dtype=float)
     controller = controller or BasisMPC(params, terrain, u_trim, mpc_config or MPCConfig(), solver=solver,
                                         x_trim=x_trim)
+    if supervise:
+        controller = Supervisor(controller)
     dt, n_u = controller.dt, controller.update_steps
     plant = plant or HelicopterPlant(params, dt)
     reference = reference or StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)

@@ -1,0 +1,326 @@
+"""The supervisor of issue 11 (noe.control.supervisor): QP health, the climb-away backup law, the
+relinearise → backup → resume sequence, and its record in mpc.csv / summary.json."""
+
+import math
+
+import numpy as np
+import pytest
+
+from noe.control import (
+    BasisMPC,
+    MPCConfig,
+    QPSolution,
+    QPStatus,
+    UpdateInfo,
+    UpdateStatus,
+    make_solver,
+)
+from noe.control.interface import OpenLoopCommands
+from noe.control.supervisor import (
+    BACKUP_AGL_M,
+    BACKUP_CLIMB_MPS,
+    BACKUP_MIN_S,
+    K_VSPEED,
+    ClimbAwayLaw,
+    HealthLimits,
+    Supervisor,
+    _velocity_ned,
+    qp_health,
+)
+from noe.guidance import StraightLineReference
+from noe.sim import HelicopterPlant, Route, RunResult, initial_state, run_closed_loop
+from noe.sim.status import RunStatus
+from noe.terrain import Flat, Ramp, SineHills
+from noe.vehicle import HelicopterParams, State, trim_forward
+
+PARAMS = HelicopterParams()
+DT = 0.05
+
+
+# ------------------------------------------------------------------ the backup law
+
+
+def bad_state(name: str, speed: float = 10.0) -> np.ndarray:
+    """Trimmed level flight at ``speed`` north, 6 m over flat ground at 0 m, knocked into ``name``."""
+    x, _ = trim_forward(speed, 0.0, PARAMS)
+    x = np.array(x, dtype=float)
+    x[State.D] = -6.0
+    if name == "banked 45°":
+        x[State.PHI] = math.radians(45.0)
+    elif name == "pitched 20° nose down":
+        x[State.THETA] = math.radians(-20.0)
+    elif name == "rolling at 1 rad/s":
+        x[State.P] = 1.0
+    elif name == "tail first (heading 180° from the velocity)":
+        x[State.PSI], x[State.U] = math.pi, -x[State.U]  # NED velocity kept, body turned round
+    elif name == "heading turned 180° (body velocity kept)":
+        x[State.PSI] = math.pi
+    elif name == "all at once":
+        x[State.PHI], x[State.THETA], x[State.P] = math.radians(45.0), math.radians(-20.0), 1.0
+    return x
+
+
+def fly_backup(x, seconds, law=None, terrain=None):
+    """The law alone on the truth plant at 20 Hz (retargeted every 0.5 s, as the supervisor does)."""
+    law = law or ClimbAwayLaw(PARAMS, DT, terrain if terrain is not None else Flat(0.0))
+    law.engage(x)
+    plant = HelicopterPlant(PARAMS, DT)
+    X, U = [np.array(x)], []
+    for k in range(round(seconds / DT)):
+        if k % 10 == 0:
+            law.retarget(X[-1])
+        U.append(law.control(X[-1]))
+        X.append(plant.step(X[-1], U[-1]))
+    return np.arange(len(X)) * DT, np.array(X), np.array(U), law
+
+
+# Measured time to |φ|, |θ| < 5° for good: 0.45 s (banked), 0.55 s (pitched), 0 (rolling: caught at
+# 2.4°), 0.6 s (all at once); 4.2 s tail first (it must stop 10 m/s backwards with the nose up).
+LEVEL_BY_S = {"banked 45°": 1.0, "pitched 20° nose down": 1.0, "rolling at 1 rad/s": 1.0,
+              "tail first (heading 180° from the velocity)": 5.0, "heading turned 180° (body velocity kept)": 0.1,
+              "all at once": 1.0}
+
+
+@pytest.mark.parametrize("name", list(LEVEL_BY_S))
+def test_backup_levels_holds_heading_and_climbs_to_the_safe_height(name):
+    x0 = bad_state(name)
+    t, X, U, law = fly_backup(x0, 20.0)
+    att = np.maximum(np.abs(X[:, State.PHI]), np.abs(X[:, State.THETA]))
+    late = t >= LEVEL_BY_S[name]
+    assert np.all(att[late] < math.radians(5.0)), math.degrees(att[late].max())
+    assert np.all(att < math.radians(60.0))  # never near the loop's 80° divergence limit
+    heading_error = np.abs(np.angle(np.exp(1j * (X[:, State.PSI] - x0[State.PSI]))))
+    assert heading_error.max() < math.radians(10.0)  # measured ≤ 7.2° (all at once)
+    assert np.all(U >= PARAMS.u_min) and np.all(U <= PARAMS.u_max)
+    # flat ground at 0 m: the safe height is BACKUP_AGL_M, reached and held without overshoot
+    assert law.h_hold == pytest.approx(BACKUP_AGL_M)
+    h = -X[:, State.D]
+    assert abs(h[-1] - BACKUP_AGL_M) < 0.1 and h.max() < BACKUP_AGL_M + 0.1
+    assert h.min() > 6.0 - 3.0  # the worst initial sink (20° nose down) costs < 3 m
+
+
+@pytest.mark.parametrize("name", list(LEVEL_BY_S))
+def test_backup_climbs_at_the_commanded_rate(name):
+    """Tolerance: the vertical loop is first order with τ = 1/K_VS = 0.67 s, and the largest initial
+    climb-rate error is ≈ 6.4 m/s (20° nose down at 10 m/s sinks 3.4 m/s), so 3 s after engaging the
+    error is ≤ 6.4·e^(−3/τ) = 0.07 m/s < 0.1 m/s; the height loop lowers the command only within
+    climb / K_H = 6 m of the target (measured: ≤ 0.076 m/s)."""
+    law = ClimbAwayLaw(PARAMS, DT, Flat(0.0), agl_m=80.0)
+    t, X, _, _ = fly_backup(bad_state(name), 35.0, law=law)
+    h_dot = np.array([-_velocity_ned(x)[2] for x in X])
+    h = -X[:, State.D]
+    window = (t >= 3.0) & (h < law.h_hold - 7.0)
+    assert window.sum() > 200  # ≥ 10 s of steady climb checked
+    tau = 1.0 / K_VSPEED
+    assert np.max(np.abs(h_dot[window] - BACKUP_CLIMB_MPS)) < 6.4 * math.exp(-3.0 / tau) + 0.03
+
+
+def test_backup_climbs_above_the_terrain_ahead():
+    """A 10 % slope rising ahead: the held altitude is BACKUP_AGL_M above the highest terrain on the
+    look-ahead (100 m at 10 m/s), and it only ever rises."""
+    ramp = Ramp(math.atan(0.1), uphill_heading_rad=0.0)
+    x = bad_state("level")
+    x[State.D] = -6.0
+    law = ClimbAwayLaw(PARAMS, DT, ramp)
+    law.engage(x)
+    assert law.h_hold == pytest.approx(0.1 * 100.0 + BACKUP_AGL_M, abs=0.05)
+    _t, X, _, law = fly_backup(x, 20.0, law=law, terrain=ramp)
+    clearance = -X[:, State.D] - ramp.elevation(X[:, State.N], X[:, State.E])
+    assert clearance.min() > 3.0 and clearance[-1] > BACKUP_AGL_M - 1.0
+
+
+# ------------------------------------------------------------------ QP health
+
+
+class Recorder:
+    """A QP adapter that keeps the last problem it was given."""
+
+    def __init__(self):
+        self.inner, self.last = make_solver("daqp"), None
+
+    def solve(self, H, g, A, lower, upper, n_bounds=0, warm=None):
+        self.last = (H.copy(), g.copy(), A.copy(), lower.copy(), upper.copy())
+        return self.inner.solve(H, g, A, lower, upper, n_bounds=n_bounds, warm=warm)
+
+
+@pytest.fixture(scope="module")
+def healthy_update():
+    """One recorded update of the default MPC, 6 m over SineHills at 10 m/s."""
+    terrain = SineHills([(20.0, 400.0)])
+    x, u = initial_state(terrain, Route((0.0, 0.0), (400.0, 0.0), 10.0), PARAMS)
+    solver = Recorder()
+    mpc = BasisMPC(PARAMS, terrain, u, MPCConfig(), solver=solver)
+    ref = StraightLineReference(terrain, (400.0, 0.0), 10.0, 6.0).sample((0.0, 0.0), mpc.n_steps, DT)
+    plan, info = mpc.step(x, ref)
+    assert plan is not None and info.status is UpdateStatus.OPTIMAL
+    pred = mpc.last_prediction
+    return (*solver.last, pred.S.copy(), pred.X0.copy())
+
+
+def test_qp_health_passes_a_recorded_healthy_update(healthy_update):
+    assert qp_health(*healthy_update) is None
+
+
+def test_qp_health_names_a_non_finite_H(healthy_update):
+    H, *rest = healthy_update
+    H = H.copy()
+    H[3, 4] = np.nan
+    assert qp_health(H, *rest) == "non-finite H"
+
+
+def test_qp_health_names_an_indefinite_H(healthy_update):
+    H, *rest = healthy_update
+    w, V = np.linalg.eigh(H)
+    bad = H - (w[0] + 1.0) * np.outer(V[:, 0], V[:, 0])  # smallest eigenvalue → −1
+    problem = qp_health(bad, *rest)
+    assert problem.startswith("H not positive definite (min eigenvalue -1")
+    # numerically singular: an eigenvalue below 1e-14 of the largest is not resolved in double precision
+    tiny = H - (w[0] - 1e-16 * w[-1]) * np.outer(V[:, 0], V[:, 0])
+    assert qp_health(tiny, *rest).startswith("H not positive definite")
+
+
+def test_qp_health_uses_cholesky_for_a_large_H():
+    n = 100
+    rng = np.random.default_rng(3)
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    eig = np.linspace(1.0, 10.0, n)
+    S, X0 = np.zeros((10, 4, n)), np.zeros((11, 12))
+    good = (Q * eig) @ Q.T
+    args = (np.zeros(n), np.zeros((0, n)), np.zeros(n), np.zeros(n), S, X0)
+    assert qp_health(good, *args) is None
+    eig[0] = -1.0
+    assert qp_health((Q * eig) @ Q.T, *args) == "H not positive definite (Cholesky failed)"
+
+
+def test_qp_health_names_huge_sensitivities(healthy_update):
+    H, g, A, lo, hi, S, X0 = healthy_update
+    assert np.max(np.abs(S)) < HealthLimits().max_sensitivity / 4  # the recorded update is well inside
+    problem = qp_health(H, g, A, lo, hi, S * 1e4, X0)
+    assert problem.startswith("sensitivity |S| = ") and "beyond 4e+05" in problem
+
+
+def test_qp_health_names_a_nominal_that_tips_over_early(healthy_update):
+    H, g, A, lo, hi, S, X0 = healthy_update
+    tipped = X0.copy()
+    tipped[50:, State.PHI] = math.radians(85.0)
+    assert qp_health(H, g, A, lo, hi, S, tipped) == "nominal attitude 85° beyond 80° at step 50"
+    late = X0.copy()
+    late[195:, State.THETA] = math.radians(-120.0)  # past 80 % of the horizon: the QP corrects such tails
+    assert qp_health(H, g, A, lo, hi, S, late) is None
+
+
+# ------------------------------------------------------------------ the supervisor
+
+
+class ScriptedInner(OpenLoopCommands):
+    """An inner controller whose updates succeed or fail by script ('ok' / 'fail'), one entry per call."""
+
+    n_steps, update_steps, dt = 21, 10, DT
+
+    def __init__(self, script):
+        self.script, self.calls, self.resets = list(script), 0, 0
+        self.terrain = Flat(0.0)
+        self.params = PARAMS
+
+    def reset(self):
+        self.resets += 1
+
+    def floor(self, ground_m, ref, j):
+        return ground_m
+
+    def step(self, x, ref, extra=None):
+        outcome = self.script[self.calls]
+        self.calls += 1
+        if outcome == "ok":
+            return np.full((self.update_steps, 4), float(self.calls)), UpdateInfo(status=UpdateStatus.OPTIMAL)
+        return None, UpdateInfo(status=UpdateStatus.MAX_ITER, detail=f"scripted failure {self.calls}")
+
+
+def test_supervisor_relinearises_then_backs_up_then_resumes():
+    inner = ScriptedInner(["ok", "fail", "ok",  # update 2: relinearised
+                           "fail", "fail",  # update 3: backup
+                           "fail",  # first try after BACKUP_MIN_S: still backup
+                           "ok",  # resumed
+                           "ok"])
+    sup = Supervisor(inner)
+    assert inner.resets == 1  # the supervisor's own reset
+    x = bad_state("level")
+    min_updates = round(BACKUP_MIN_S / (inner.update_steps * inner.dt))  # 6
+    marks, plans = [], []
+    for update in range(4 + min_updates + 1):
+        plan, info = sup.step(x, None)
+        assert plan is not None and plan.shape == (10, 4) and info.status.ok
+        marks.append(info.intervention)
+        plans.append((sup.in_backup, sup.actuate(0, x, plan)))
+    assert marks == ["", "relinearised", "backup"] + ["backup"] * (min_updates - 1) + ["backup", "resumed", ""]
+    assert inner.calls == 8  # not tried during the first BACKUP_MIN_S of backup
+    assert inner.resets == 1 + 1 + 1 + 2  # relinearise, after the backup's failed retry, before each try
+    for in_backup, u in plans:
+        if in_backup:  # the backup law's control at the measured state, not the commands
+            np.testing.assert_allclose(u, sup.backup.control(x))
+        else:
+            assert np.all(u == u[0]) and u[0] >= 1.0  # the scripted commands
+    assert sup.counts == {"relinearised": 1, "backup": min_updates + 1, "resumed": 1}
+
+
+class FailingSolver:
+    """DAQP, but calls numbered in ``fail_calls`` (from 0) report a failure."""
+
+    def __init__(self, fail_calls):
+        self.inner, self.fail_calls, self.calls = make_solver("daqp"), set(fail_calls), 0
+
+    def solve(self, H, g, A, lower, upper, n_bounds=0, warm=None):
+        k, self.calls = self.calls, self.calls + 1
+        if k in self.fail_calls:
+            return QPSolution(None, QPStatus.MAX_ITER, 0, 0.0, detail=f"injected failure at call {k}")
+        return self.inner.solve(H, g, A, lower, upper, n_bounds=n_bounds, warm=warm)
+
+
+def test_supervised_flight_survives_failed_updates_and_records_them(tmp_path):
+    """Solver failures injected into a real flight: unsupervised it ends there; supervised it reaches
+    the goal, and mpc.csv / summary.json say what the supervisor did."""
+    terrain = Flat(0.0)
+    route = Route((0.0, 0.0), (400.0, 0.0), 10.0)
+    x0, u_trim = initial_state(terrain, route, PARAMS)
+
+    def controller(fails):
+        return BasisMPC(PARAMS, terrain, u_trim, MPCConfig(), solver=FailingSolver(fails), x_trim=x0)
+
+    plain = run_closed_loop(terrain, route, controller=controller({5}))
+    assert plain.status is RunStatus.SOLVER_FAILURE
+    # call 5 fails → relinearised (call 6); calls 10 and 11 fail → backup
+    result = run_closed_loop(terrain, route, controller=controller({5, 10, 11}), supervise=True)
+    assert result.status is RunStatus.REACHED_GOAL, result.message
+    marks = list(result.mpc["intervention"])
+    assert marks[5] == "relinearised" and marks[9] == "backup" and "resumed" in marks
+    assert result.summary["interventions"] == {"relinearised": 1, "backup": 1, "resumed": 1}
+    assert result.summary["backup_s"] == pytest.approx(BACKUP_MIN_S)
+    assert result.mpc["status"][9] == "feedback"
+    # while in backup the vehicle climbed toward the safe height
+    t_backup = result.mpc["t"][9]
+    during = (result.t > t_backup) & (result.t < t_backup + BACKUP_MIN_S)
+    assert np.max(-result.x[during, State.D]) > -x0[State.D] + 3.0
+
+    saved = result.save(tmp_path / "run")
+    loaded = RunResult.load(saved)
+    assert list(loaded.mpc["intervention"]) == marks
+    # a run written before the column existed still loads (interventions read as "")
+    lines = (saved / "mpc.csv").read_text().splitlines()
+    (saved / "mpc.csv").write_text("\n".join(",".join(line.split(",")[:-1]) for line in lines) + "\n")
+    old = RunResult.load(saved)
+    assert list(old.mpc["intervention"]) == [""] * len(marks)
+    np.testing.assert_array_equal(old.mpc["t"], loaded.mpc["t"])
+
+
+def test_supervisor_leaves_a_healthy_flight_unchanged():
+    """The regression flight (tests/sim/regression_flight.py) supervised: the same flight to the bit."""
+    terrain = SineHills([(20.0, 400.0)])
+    route = Route(start_ne=(0.0, 0.0), goal_ne=(400.0, 0.0), speed_mps=10.0)
+    plain = run_closed_loop(terrain, route, MPCConfig())
+    supervised = run_closed_loop(terrain, route, MPCConfig(), supervise=True)
+    assert supervised.status is plain.status is RunStatus.REACHED_GOAL
+    np.testing.assert_array_equal(supervised.x, plain.x)
+    np.testing.assert_array_equal(supervised.u, plain.u)
+    assert set(supervised.mpc["intervention"]) == {""}
+    assert supervised.summary["interventions"] == {"relinearised": 0, "backup": 0, "resumed": 0}
+    assert supervised.summary["backup_s"] == 0.0
