@@ -199,6 +199,7 @@ def prepare_flight(scenario: Scenario) -> PreparedFlight:
         "spacing_m": scenario.terrain.spacing_m,
         "voids": scenario.terrain.voids,
         "time_limit_s": time_limit,
+        "supervisor": scenario.sim.supervisor,
         "scenario": scenario.name,
         "mpc": mpc.to_dict(),  # every MPCConfig field, by group
     }
@@ -287,11 +288,12 @@ def build_obstacles(scenario: Scenario, terrain, frame, route: Route, mpc: MPCCo
 
 
 def fly(prepared: PreparedFlight, progress=None) -> RunResult:
-    """Fly a prepared flight; the result always carries a named status."""
+    """Fly a prepared flight; the result always carries a named status.  The MPC flies under the
+    supervisor (:mod:`noe.control.supervisor`) unless the scenario says ``[sim] supervisor = false``."""
     return run_closed_loop(
         prepared.terrain, prepared.route, prepared.mpc, prepared.params,
         frame=prepared.frame, time_limit_s=prepared.time_limit_s, settings=prepared.settings, progress=progress,
-        reference=prepared.reference, obstacles=prepared.obstacles,
+        reference=prepared.reference, obstacles=prepared.obstacles, supervise=prepared.scenario.sim.supervisor,
     )
 
 

@@ -39,6 +39,9 @@ Schema (every key optional except where noted; unknown keys are errors)::
     [sim]
     control_rate_hz = 20.0
     time_limit_s = 0                 # 0: 3 × nominal flight time + 60 s
+    supervisor = true                # a failed MPC update re-linearises, then a climb-away backup
+                                     # flies until the MPC recovers (noe.control.supervisor);
+                                     # false: the flight ends there (the thesis' loop)
 
     [guidance]
     planner = "line"                 # or "spline" (thesis §3.2 spline search)
@@ -134,6 +137,7 @@ class MPCSection:
 class SimSection:
     control_rate_hz: float = 20.0
     time_limit_s: float = 0.0
+    supervisor: bool = True  # noe.control.supervisor.Supervisor around the MPC
 
 
 @dataclass(frozen=True)

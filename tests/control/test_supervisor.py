@@ -324,3 +324,28 @@ def test_supervisor_leaves_a_healthy_flight_unchanged():
     assert set(supervised.mpc["intervention"]) == {""}
     assert supervised.summary["interventions"] == {"relinearised": 0, "backup": 0, "resumed": 0}
     assert supervised.summary["backup_s"] == 0.0
+
+
+# ------------------------------------------------------------------ wiring
+
+
+def test_scenario_key_switches_the_supervisor(monkeypatch):
+    """``[sim] supervisor`` (default true, as ``noe fly`` flies) reaches run_closed_loop through mission.fly."""
+    from types import SimpleNamespace
+
+    import noe.mission
+    from noe.errors import ConfigError
+    from noe.scenario import scenario_from_dict
+
+    assert scenario_from_dict({}).sim.supervisor is True
+    assert scenario_from_dict({"sim": {"supervisor": False}}).sim.supervisor is False
+    with pytest.raises(ConfigError, match=r"\[sim\] supervisor must be true or false"):
+        scenario_from_dict({"sim": {"supervisor": "yes"}})
+    seen = {}
+    monkeypatch.setattr(noe.mission, "run_closed_loop", lambda *a, **k: seen.update(k))
+    for value in (True, False):
+        prepared = SimpleNamespace(scenario=scenario_from_dict({"sim": {"supervisor": value}}), terrain=None,
+                                   route=None, mpc=None, params=None, frame=None, time_limit_s=1.0, settings={},
+                                   reference=None, obstacles=None)
+        noe.mission.fly(prepared)
+        assert seen["supervise"] is value

@@ -73,6 +73,7 @@ def scenario_doc(job: dict) -> dict:
     doc = {
         "terrain": {"dem": [str(common.data_dir() / common.ADAMS_TILE)], "margin_m": 400.0},
         "route": {"start": [lat0, LON], "goal": [lat1, LON], "speed_kts": float(job["speed_kts"]), "agl_m": 6.0},
+        "sim": {"supervisor": False},  # the thesis' loop: a failed MPC update ends the flight
     }
     if len(obs) > 1 or job.get("seed") is not None:
         doc["obstacles"] = obs
