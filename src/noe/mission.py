@@ -205,6 +205,7 @@ def prepare_flight(scenario: Scenario) -> PreparedFlight:
     }
     reference = build_reference(scenario, terrain, frame, route)
     settings["planner"] = scenario.guidance.planner
+    settings["lateral_reference"] = scenario.guidance.lateral
     settings["target_latlon"] = list(scenario.guidance.target) if scenario.guidance.target else None
     settings["terrain_notes"] = list(notes)
     avoidance = build_obstacles(scenario, terrain, frame, route, mpc)
@@ -225,20 +226,23 @@ def prepare_flight(scenario: Scenario) -> PreparedFlight:
 
 
 def build_reference(scenario: Scenario, terrain, frame, route: Route):
-    """The reference planner of [guidance]: straight line (None: the loop's default) or spline search,
-    optionally with the ψ reference pointed at a target (eq. 14)."""
+    """The reference planner of [guidance]: the route line joined by a feasible turn ("route"), the
+    thesis' line redrawn from the vehicle ("redraw"), or the spline search; optionally with the ψ
+    reference pointed at a target (eq. 14)."""
     from noe.guidance.pointing import TargetPointingReference
-    from noe.guidance.reference import StraightLineReference
+    from noe.guidance.reference import RouteLineReference, StraightLineReference
     from noe.guidance.spline import SplineSearchReference
 
     g = scenario.guidance
-    ref = None
+    if g.lateral == "redraw":
+        ref = StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)
+    else:
+        ref = RouteLineReference(terrain, route.start_ne, route.goal_ne, route.speed_mps, route.agl_m)
     if g.planner == "spline":
         ref = SplineSearchReference(terrain, route.goal_ne, route.speed_mps, route.agl_m, offsets_m=g.spline_offsets_m)
     if g.target is not None:
         target = tuple(float(c) for c in frame.to_local(*g.target))
-        ref = TargetPointingReference(ref or StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m),
-                                      target)
+        ref = TargetPointingReference(ref, target)
     return ref
 
 

@@ -45,6 +45,8 @@ Schema (every key optional except where noted; unknown keys are errors)::
 
     [guidance]
     planner = "line"                 # or "spline" (thesis §3.2 spline search)
+    lateral = "route"                # the route line joined by a feasible turn, or "redraw": the
+                                     # thesis' line redrawn from the vehicle at every update
     spline_offsets_m = [50, 100, 200, 400]
     target = { lat = …, lon = … }    # ψ reference pointed at a target (eq. 14); default: along the path
 
@@ -143,6 +145,7 @@ class SimSection:
 @dataclass(frozen=True)
 class GuidanceSection:
     planner: str = "line"
+    lateral: str = "route"
     spline_offsets_m: tuple[float, ...] = (50.0, 100.0, 200.0, 400.0)
     target: tuple[float, float] | None = None  # (lat, lon) deg
 
@@ -222,6 +225,7 @@ FLAGS = {("terrain", "spacing_m"): "--spacing-m", ("terrain", "margin_m"): "--ma
 
 CHOICES = {("terrain", "voids"): ("fill", "refuse"), ("mpc", "cost_form"): ("deviation", "absolute"),
            ("mpc", "floor_form"): ("predicted", "reference"), ("guidance", "planner"): ("line", "spline"),
+           ("guidance", "lateral"): ("route", "redraw"),
            ("mpc", "state_constraints"): ("hard", "soft"), ("mpc", "nominal"): ("shifted", "stabilised"),
            ("mpc", "prediction"): ("compiled", "reference"), ("mpc", "inner_loop"): ("off", "sas"),
            ("obstacles", "avoid"): ("bounds", "waypoint"), ("obstacles", "wire_reference"): ("ramp", "step"),

@@ -10,6 +10,7 @@ from noe.control import MPCConfig
 from noe.control.lqr import (CostateIntegrator, LQRTracker, helicopter_model, longitudinal_model, lqr,
                              riccati_hamiltonian, track, zoh)
 from noe.errors import ConfigError
+from noe.guidance import StraightLineReference
 from noe.sim import Route, run_closed_loop
 from noe.sim.status import RunStatus
 from noe.terrain import SineHills
@@ -120,6 +121,7 @@ def test_tracker_flies_the_nonlinear_helicopter_over_gentle_hills():
     terrain = SineHills([(3.0, 400.0)])  # ±3 m hills, at most 2.7° of flight-path angle
     route = Route((0.0, 0.0), (600.0, 0.0), 10.0)
     ctrl = LQRTracker(PARAMS, 10.0, 0.0, MPCConfig())
-    result = run_closed_loop(terrain, route, controller=ctrl)
+    line = StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)  # the thesis' reference
+    result = run_closed_loop(terrain, route, controller=ctrl, reference=line)
     assert result.status is RunStatus.REACHED_GOAL, result.message
     assert result.summary["agl_error_max_abs_m"] < 3.0

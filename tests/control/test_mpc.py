@@ -114,13 +114,14 @@ def test_trust_region_limits_each_update_and_rescues_a_30_degree_heading_error()
     x0, _ = initial_state(terrain, route, PARAMS)
     x_turned, _ = trim_forward(10.0, np.pi / 2 - np.radians(30.0), PARAMS)
     x0[: State.N] = x_turned[: State.N]
-    plain = run_closed_loop(terrain, route, MPCConfig(nominal="shifted"), x0=x0)
-    limited = run_closed_loop(terrain, route, MPCConfig(nominal="shifted", trust_region=0.03), x0=x0)
+    line = StraightLineReference(terrain, route.goal_ne, 10.0, 6.0)  # the thesis' redrawn line
+    plain = run_closed_loop(terrain, route, MPCConfig(inner_loop="off"), x0=x0, reference=line)
+    limited = run_closed_loop(terrain, route, MPCConfig(inner_loop="off", trust_region=0.03), x0=x0, reference=line)
     assert plain.status is not RunStatus.REACHED_GOAL
     assert limited.status is RunStatus.REACHED_GOAL
     # every update's perturbation δU = G α stays inside the step limit
     mpc = BasisMPC(PARAMS, terrain, trim_forward(10.0, np.pi / 2, PARAMS)[1],
-                   MPCConfig(nominal="shifted", trust_region=0.03))
+                   MPCConfig(inner_loop="off", trust_region=0.03))
     ref = StraightLineReference(terrain, route.goal_ne, 10.0, 6.0).sample((0.0, 0.0), mpc.n_steps, 0.05)
     x = x0.copy()
     x[State.D] = -6.0
@@ -139,17 +140,22 @@ def start_turned(terrain, route, degrees):
 
 
 @pytest.mark.parametrize("speed, degrees", [(5.0, 180.0), (10.0, 60.0), (15.0, 30.0)])
-def test_stabilised_nominal_turns_where_the_shifted_plan_loses_the_vehicle(speed, degrees):
-    """The stabilised nominal (shifted plan rolled out under bank/rate feedback) flies home from
-    a large heading error; the thesis' shifted plan (the default), linearised about its own
-    open-loop tail, does not (grid of 16 cases, 5–20 m/s × 30–180°: 8 vs 1 reach the goal)."""
+def test_large_heading_errors_lose_the_thesis_form_but_not_the_remedies(speed, degrees):
+    """From a large heading error, the thesis' form (shifted plan, open-loop, line redrawn from the
+    vehicle) loses the vehicle; its stabilised nominal (the plan rolled out under bank/rate
+    feedback) flies home, and so does noe's default (pre-stabilised MPC, route line with a
+    bank-limited turn).  Grids: reports/robustness/robustness.md."""
     terrain = Flat(0.0)
     route = Route(start_ne=(0.0, 0.0), goal_ne=(0.0, 800.0), speed_mps=speed)
     x0 = start_turned(terrain, route, degrees)
-    shifted = run_closed_loop(terrain, route, MPCConfig(nominal="shifted"), x0=x0)
-    stabilised = run_closed_loop(terrain, route, MPCConfig(nominal="stabilised"), x0=x0)
+    line = StraightLineReference(terrain, route.goal_ne, speed, 6.0)
+    shifted = run_closed_loop(terrain, route, MPCConfig(inner_loop="off"), x0=x0, reference=line)
+    stabilised = run_closed_loop(terrain, route, MPCConfig(inner_loop="off", nominal="stabilised"), x0=x0,
+                                 reference=line)
+    default = run_closed_loop(terrain, route, MPCConfig(), x0=x0)
     assert shifted.status is not RunStatus.REACHED_GOAL
     assert stabilised.status is RunStatus.REACHED_GOAL
+    assert default.status is RunStatus.REACHED_GOAL
 
 
 def test_stabilised_nominal_is_the_plan_itself_in_trimmed_level_flight():

@@ -17,7 +17,7 @@ from noe.units import wrap_angle
 from noe.vehicle import HelicopterParams, State, rk4_step, rollout_sensitivity, trim_forward
 
 PARAMS = HelicopterParams()
-CFG = MPCConfig(horizon_s=2.0, nominal="shifted")  # N_P = 41: 164 variables keep Θ quick; U₀ = plan
+CFG = MPCConfig(horizon_s=2.0, inner_loop="off")  # N_P = 41: 164 variables keep Θ quick; U₀ = plan; Θ is open-loop
 TERRAIN = SineHills([(8.0, 300.0)], base_m=100.0)
 
 

@@ -12,7 +12,8 @@ Terrains (every test runs on each; ``cases`` is parametrised over them):
   in the package); skipped, naming the file, if the scenario points at
   elevation files that are not there.
 
-Both fly the same kind of section: steeply downhill first at 10 kts, 6 m AGL.
+Both fly the same kind of section: steeply downhill first at 10 kts, 6 m AGL,
+with the thesis' open-loop MPC form (``inner_loop="off"``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from noe.cli.bench import fly
+from noe.bench.flight import fly
 from noe.control import MPCConfig
 from noe.sim import Route
 from noe.terrain import SineHills
@@ -77,6 +78,9 @@ def cases(request):
     basis_defaults: the defaults, where the floor is rarely active but often prunable.
     """
     prepared = request.getfixturevalue(request.param)
+    # The structures compared here (pruning, simple bounds, the multistage form) are those of the
+    # thesis' open-loop form; the pre-stabilised prediction has its own checks (tests/control).
+    prepared = replace(prepared, mpc=replace(prepared.mpc, inner_loop="off"))
     tight = replace(prepared, mpc=replace(prepared.mpc, floor_margin_m=6.05))
     return {
         "basis": (tight, fly(tight, "basis", seconds=20.0, keep_inputs=True, record_qps=40)),

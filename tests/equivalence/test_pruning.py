@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from noe.cli.bench import RecordingSolver
+from noe.bench.flight import RecordingSolver
 from noe.control.constraints import QP_INF
 from noe.control.mpc import BasisMPC, StandardMPC
 from noe.control.qp import make_solver

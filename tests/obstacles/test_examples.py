@@ -28,11 +28,8 @@ def test_mt_adams_obstacle_example():
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_campaign_smoke(seed):
-    from noe.studies import common
     from noe.studies.obstacles import fly_job
 
-    if not common.have_adams():
-        pytest.skip("real elevation data not found (Mt. Adams DTED0)")
     r = fly_job({"key": f"smoke-{seed}", "leg": "ABC"[seed], "speed_kts": 10, "seed": seed, "method": "bounds"})
     assert r["status"] == "reached_goal", r["message"]
     assert r["obstacle_count"] == 8

@@ -1,7 +1,13 @@
-"""The regression flight: 400 m over 17° sine hills at 10 m/s with the default MPC.
+"""The regression flights: 400 m over 17° sine hills at 10 m/s, in two forms.
 
-``python tests/sim/regression_flight.py`` rewrites tests/sim/data/regression_sinehills.json
-(only when a change of results is intended — say why in the commit).
+* ``thesis`` (``regression_sinehills.json``): the thesis' MPC — the plan predicted and flown
+  open-loop, the straight line redrawn from the vehicle; stored before noe's defaults changed and
+  reproduced since.
+* ``default`` (``regression_sinehills_default.json``): noe's defaults (pre-stabilised MPC, the
+  route line), stored when they became the defaults.
+
+``python tests/sim/regression_flight.py`` rewrites both files (only when a change of results is
+intended — say why in the commit).
 """
 
 from __future__ import annotations
@@ -12,15 +18,20 @@ from pathlib import Path
 import numpy as np
 
 from noe.control import MPCConfig
+from noe.guidance import StraightLineReference
 from noe.sim import Route, run_closed_loop
 from noe.terrain import SineHills
 
-STORED = Path(__file__).parent / "data" / "regression_sinehills.json"
+STORED = {"thesis": Path(__file__).parent / "data" / "regression_sinehills.json",
+          "default": Path(__file__).parent / "data" / "regression_sinehills_default.json"}
 
 
-def fly():
+def fly(form: str = "thesis"):
     terrain = SineHills([(20.0, 400.0)])
     route = Route(start_ne=(0.0, 0.0), goal_ne=(400.0, 0.0), speed_mps=10.0)
+    if form == "thesis":
+        reference = StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)
+        return run_closed_loop(terrain, route, MPCConfig(inner_loop="off"), reference=reference)
     return run_closed_loop(terrain, route, MPCConfig())
 
 
@@ -38,5 +49,6 @@ def figures(result) -> dict:
 
 
 if __name__ == "__main__":
-    STORED.write_text(json.dumps(figures(fly()), indent=1) + "\n")
-    print(f"wrote {STORED}")
+    for form, path in STORED.items():
+        path.write_text(json.dumps(figures(fly(form)), indent=1) + "\n")
+        print(f"wrote {path}")

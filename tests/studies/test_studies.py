@@ -6,18 +6,14 @@ import math
 import numpy as np
 import pytest
 
-from noe.studies import common
 from noe.studies.report import write_report
 
-NEEDS_ADAMS = {"horizon", "tfta", "sections"}
 
 
 @pytest.mark.parametrize("name", ["bases", "horizon", "tfta", "weights", "sections"])
 def test_study_quick_mode_writes_its_section(name, tmp_path):
     import importlib
 
-    if name in NEEDS_ADAMS and not common.have_adams():
-        pytest.skip(f"real elevation data not found under {common.data_dir()}")
     module = importlib.import_module(f"noe.studies.{name}")
     md = module.run(tmp_path / name, workers=1, quick=True)
     text = md.read_text()

@@ -11,7 +11,7 @@ recordings).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -99,26 +99,31 @@ def prepare(scenario: Path = DEFAULT_SCENARIO):
 
 
 def fly(prepared, kind: str = "basis", solver: str | QPSolver = "daqp", prediction: str = "compiled",
-        seconds: float = 60.0, label: str = "", keep_inputs: bool = False, record_qps: int = 0) -> Flight:
+        seconds: float = 60.0, label: str = "", keep_inputs: bool = False, record_qps: int = 0,
+        inner_loop: str | None = None) -> Flight:
     """Fly the prepared scenario for ``seconds`` of simulated time with one MPC form; time it.
 
     ``kind``: "basis", "standard" or "multistage" (the standard MPC's QP in sparse form, PIQP);
+    ``inner_loop``: the MPC's form — default: the scenario's for "basis", the thesis' open-loop
+    form ("off") for the standard MPC, whose Table 4-2 comparison it serves;
     ``keep_inputs`` keeps every update's (state, initial plan, reference) on ``flight.controller.inputs``;
     ``record_qps`` keeps the first that many QPs on ``flight.controller.inner.solver.problems``."""
     from noe.sim import run_closed_loop
     from noe.sim.closed_loop import initial_state
 
-    _, u_trim = initial_state(prepared.terrain, prepared.route, prepared.params)
+    x_start, u_trim = initial_state(prepared.terrain, prepared.route, prepared.params)
     qp = make_solver(solver) if isinstance(solver, str) else solver
     if record_qps:
         qp = RecordingSolver(qp, keep=record_qps)
+    form = inner_loop or (prepared.mpc.inner_loop if kind == "basis" else "off")
+    cfg = replace(prepared.mpc, inner_loop=form, prediction=prediction)
     if kind == "multistage":  # the standard MPC's QP in sparse multistage form (PIQP); no dense adapter
         from noe.control.multistage import MultistageMPC
 
-        mpc = MultistageMPC(prepared.params, prepared.terrain, u_trim, prepared.mpc, solver=qp)
+        mpc = MultistageMPC(prepared.params, prepared.terrain, u_trim, cfg)
     else:
         cls = StandardMPC if kind == "standard" else BasisMPC
-        mpc = cls(prepared.params, prepared.terrain, u_trim, prepared.mpc, solver=qp, prediction=prediction)
+        mpc = cls(prepared.params, prepared.terrain, u_trim, cfg, solver=qp, x_trim=x_start)
     ctrl = RecordingController(mpc, keep_inputs=keep_inputs)
     wall = time.perf_counter()
     result = run_closed_loop(prepared.terrain, prepared.route, params=prepared.params,
@@ -128,7 +133,7 @@ def fly(prepared, kind: str = "basis", solver: str | QPSolver = "daqp", predicti
     profile = {s: stats([i.profile[s] * 1e3 for i in ok]) for s in PROFILE_STAGES}
     name = "piqp-sparse" if kind == "multistage" else (solver if isinstance(solver, str) else solver.name)
     return Flight(
-        label=label or f"{kind}/{name}/{prediction}",
+        label=label or f"{kind}/{name}/{prediction}" + ("" if form == "off" else f"/{form}"),
         status=result.status.value, updates=len(ctrl.infos), sim_time_s=float(result.t[-1]), wall_s=wall,
         iteration_ms=stats(result.mpc["iteration_ms"]), qp_ms=stats(result.mpc["qp_ms"]), profile_ms=profile,
         agl_error_mean_abs_m=float(result.summary["agl_error_mean_abs_m"]), controller=ctrl,

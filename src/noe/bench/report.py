@@ -95,6 +95,13 @@ def markdown(fig: dict) -> str:
            "the machine was shared, so medians matter more than maxima).", "",
            md_table(["per MPC update", "median ms", "p95 ms", "max ms", "thesis ms", "thesis / ours"], rows,
                     align="lrrrrr")]
+    ratio = fig.get("basis_over_open_loop_iteration")
+    if ratio:
+        out += ["", f"Basis-function MPC in noe's form (inner loop `{fig['basis_mpc_form']}`) against the thesis' "
+                    f"open-loop form on the same flight, this run: "
+                    f"{fig['basis_mpc_iteration_ms']['median']:.3g} vs "
+                    f"{fig['basis_open_loop_iteration_ms']['median']:.3g} ms per update median "
+                    f"(**{ratio:.2f}×**)."]
     out += ["", f"Closed loop with the basis-function MPC: **{fig['sim_realtime_factor']:.0f}× real time** "
                 f"(standard MPC: {fig['sim_realtime_factor_standard']:.1f}×).", "",
             "Profile of one update (median ms per stage):", ""]

@@ -30,6 +30,8 @@ def run(scenario: Path = DEFAULT_SCENARIO, quick: bool = False, seconds: float |
     fly(prepared, "basis", seconds=1.0)  # numba compile or cache load, BLAS warm-up; not timed
     say(f"basis-function MPC, {seconds:g} s")
     basis = fly(prepared, "basis", seconds=seconds, record_qps=40 if quick else 200)
+    say(f"basis-function MPC in the thesis' open-loop form, {seconds:g} s")
+    basis_open = fly(prepared, "basis", seconds=seconds, inner_loop="off")
     say(f"standard MPC, {standard_seconds:g} s")
     standard = fly(prepared, "standard", seconds=standard_seconds, record_qps=3 if quick else 40)
     multistage = None
@@ -65,6 +67,10 @@ def run(scenario: Path = DEFAULT_SCENARIO, quick: bool = False, seconds: float |
         "quick": quick,
         "basis_mpc_iteration_ms": basis.iteration_ms,
         "basis_mpc_qp_ms": basis.qp_ms,
+        "basis_mpc_form": prepared.mpc.inner_loop,
+        # The same flight with the thesis' open-loop prediction, measured in this run.
+        "basis_open_loop_iteration_ms": basis_open.iteration_ms,
+        "basis_over_open_loop_iteration": _ratio(basis.iteration_ms["median"], basis_open.iteration_ms["median"]),
         # The standard MPC's problem (804 controls): solved in multistage form where PIQP is
         # installed (same solution, tests/perf/test_multistage.py), else the condensed form.
         "standard_mpc_iteration_ms": std.iteration_ms,
@@ -84,7 +90,8 @@ def run(scenario: Path = DEFAULT_SCENARIO, quick: bool = False, seconds: float |
         },
         "sim_realtime_factor": basis.sim_time_s / basis.wall_s,
         "sim_realtime_factor_standard": std.sim_time_s / std.wall_s,
-        "flights": {f.label: f.to_dict() for f in (basis, standard, multistage, basis_ref, standard_ref) if f},
+        "flights": {f.label: f.to_dict() for f in (basis, basis_open, standard, multistage, basis_ref, standard_ref)
+                    if f},
         "compiled_over_reference_prediction": {
             "basis": _ratio(basis_ref.profile_ms["prediction"]["median"], basis.profile_ms["prediction"]["median"]),
             "standard": _ratio(standard_ref.profile_ms["prediction"]["median"],

@@ -13,7 +13,6 @@ from pathlib import Path
 import click
 
 from noe.bench import DEFAULT_SCENARIO, markdown, report, run
-from noe.bench.flight import RecordingSolver, fly  # noqa: F401 - tests/perf import these from here
 from noe.bench.machine import stdout_to_stderr
 from noe.errors import ConfigError
 

@@ -122,7 +122,7 @@ def _ms(st: dict) -> str:
     return f"{st['median']:.2f} / {st['p95']:.2f} / {st['max']:.2f} ms"
 
 
-@click.command()
+@click.command(short_help="Fly a scenario (default: the embedded demo) and write its results.")
 @click.argument("scenario_file", required=False, type=click.Path(dir_okay=False))
 @click.option("--dem", multiple=True, type=click.Path(), help="Elevation file(s), repeatable; replaces [terrain] dem.")
 @click.option("--start", help="Start point LAT,LON (degrees).")

@@ -44,6 +44,7 @@ from noe.control.nominal import NOMINAL_FORMS, StabilisedNominal
 from noe.control.prediction import Prediction, predict
 from noe.control.prediction_fast import FastPredictor, max_tilt_inner
 from noe.control.qp import DEFAULT_SOLVER, QPStatus, make_solver
+from noe.control.supervisor import health_limits, qp_health
 from noe.errors import ConfigError
 from noe.guidance.reference import Output, ReferenceHorizon
 from noe.units import wrap_angle
@@ -121,7 +122,7 @@ class MPCConfig:
     state_constraints: str = "hard"
     slack_weight: float = 1e6
     # algorithm
-    inner_loop: str = "off"
+    inner_loop: str = "sas"
     nominal: str = "shifted"
     trust_region: float = 0.0
     prediction: str = "compiled"
@@ -422,13 +423,11 @@ class BasisMPC(OpenLoopCommands):
             if self.shift_warm_start and self._last_sign is not None:
                 warm = self._shifted_working_set(lower, upper)
 
-        # ---- supervisor hook (noe.control.supervisor, issue 11): an unhealthy QP is not solved
-        from noe.control.supervisor import health_limits, qp_health
+        # An unhealthy QP (noe.control.supervisor.qp_health) is not solved: the caller hears why.
         problem = qp_health(H, g, A, lower, upper, pred.S, pred.X0, health_limits(cfg.horizon_s, cfg.update_steps))
         if problem is not None:
             return None, UpdateInfo(status=UpdateStatus.FAILED, detail=f"unhealthy QP: {problem}",
                                     iteration_time_s=time.perf_counter() - t0)
-        # ---- end of supervisor hook
         t_rows = time.perf_counter()
         sol = self.solver.solve(H, g, A, lower, upper, n_bounds=n_bounds, warm=warm)
         t_qp = time.perf_counter()

@@ -44,7 +44,11 @@ class MultistageMPC(StandardMPC):
 
     def __init__(self, params, terrain, u_trim, config: MPCConfig | None = None, solver=None,
                  eps: float = 1e-7, max_iter: int = 250, **options):
-        super().__init__(params, terrain, u_trim, config, solver=solver, **options)
+        if solver is not None:
+            raise ConfigError("MultistageMPC solves its sparse QP with PIQP itself; it takes no solver adapter")
+        super().__init__(params, terrain, u_trim, config, **options)
+        if self.config.inner_loop != "off":
+            raise ConfigError("the multistage form is the open-loop (thesis) form: set inner_loop='off'")
         if self.soft:
             raise ConfigError("the multistage form supports hard state constraints only (state_constraints='hard')")
         import piqp

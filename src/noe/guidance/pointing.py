@@ -12,6 +12,8 @@ from dataclasses import replace
 
 import numpy as np
 
+from noe.guidance.reference import accepts_course
+
 
 class TargetPointingReference:
     """``base`` (anything with ``sample``) with ψ pointed at ``target_ne`` (m)."""
@@ -23,7 +25,8 @@ class TargetPointingReference:
     def __getattr__(self, name):  # direction(), goal, speed, ... of the wrapped reference
         return getattr(self.base, name)
 
-    def sample(self, position_ne, n_steps: int, dt: float):
-        ref = self.base.sample(position_ne, n_steps, dt)
+    def sample(self, position_ne, n_steps: int, dt: float, course: float | None = None):
+        kw = {"course": course} if accepts_course(self.base) else {}
+        ref = self.base.sample(position_ne, n_steps, dt, **kw)
         psi = np.unwrap(np.arctan2(self.target[1] - ref.e, self.target[0] - ref.n))
         return replace(ref, psi=psi)

@@ -29,6 +29,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import enum
+import inspect
 import math
 from dataclasses import dataclass
 
@@ -51,6 +52,11 @@ def reach_in_bounds(bounds, start, unit) -> float:
         elif d < -1e-12:
             reach = min(reach, (lo + inset - coord) / d)
     return max(reach, 0.0)
+
+
+def accepts_course(reference) -> bool:
+    """True when ``reference.sample`` takes the vehicle's ``course`` (turn-limited references do)."""
+    return "course" in inspect.signature(reference.sample).parameters
 
 
 class Output(enum.IntEnum):

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-import inspect
 import math
 import time
 from dataclasses import dataclass
@@ -30,7 +29,7 @@ from noe.control.interface import Controller, UpdateStatus
 from noe.control.mpc import BasisMPC, MPCConfig
 from noe.control.supervisor import Supervisor
 from noe.errors import ConfigError, TerrainError
-from noe.guidance.reference import StraightLineReference
+from noe.guidance.reference import RouteLineReference, accepts_course
 from noe.sim.metrics import flight_summary
 from noe.sim.plant import HelicopterPlant
 from noe.sim.result import MPC_COLUMNS, RunResult
@@ -243,8 +242,9 @@ def run_closed_loop(
     StandardMPC or an LQRTracker, built with the trim of ``initial_state``), or a BasisMPC built
     from ``mpc_config`` and ``solver`` (a QP adapter instance) — giving both a controller and
     those is an error.  ``plant`` replaces the default truth model (anything with
-    ``step(x, u) -> x_next``); ``reference`` the straight line to the goal (anything with
-    ``sample(position_ne, n_steps, dt)``); ``x0`` the default start (trimmed level flight at
+    ``step(x, u) -> x_next``); ``reference`` the route line joined by a feasible turn
+    (``RouteLineReference``; anything with ``sample(position_ne, n_steps, dt[, course])``, e.g.
+    the thesis' ``StraightLineReference``); ``x0`` the default start (trimmed level flight at
     AGL over the start, see ``initial_state``); ``frame`` (a LocalFrame) adds geodetic
     positions; ``progress(fraction)`` is called after every update with the share of the
     route flown.  ``obstacles`` (a :class:`noe.obstacles.ObstacleAvoidance`) senses at every
@@ -271,8 +271,8 @@ def run_closed_loop(
         controller = Supervisor(controller)
     dt, n_u = controller.dt, controller.update_steps
     plant = plant or HelicopterPlant(params, dt)
-    reference = reference or StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)
-    wants_course = "course" in inspect.signature(reference.sample).parameters  # turn-limited references
+    reference = reference or RouteLineReference(terrain, route.start_ne, route.goal_ne, route.speed_mps, route.agl_m)
+    wants_course = accepts_course(reference)  # turn-limited references start from the vehicle's course
     time_limit_s = time_limit_s or default_time_limit(route)
     n_max = int(math.ceil(time_limit_s / dt))
     goal = np.asarray(route.goal_ne, dtype=float)

@@ -51,7 +51,7 @@ def single_iteration_setup(cfg=None):
     from noe.vehicle import HelicopterParams, State, trim_forward
 
     params = HelicopterParams()
-    cfg = cfg or MPCConfig(q_weights=(0.0, 0.0, 10.0, 0.0))
+    cfg = cfg or MPCConfig(q_weights=(0.0, 0.0, 10.0, 0.0), **common.THESIS_FORM)
     terrain = Flat(0.0, bounds=(-2e4, 2e4, -2e4, 2e4))
     x, u = trim_forward(SPEED_KTS * common.KTS, 0.0, params)
     x = np.array(x)
@@ -154,10 +154,7 @@ def run(out_dir: Path, workers: int, quick: bool = False) -> Path:
     md = [f"## {TITLE}", ""]
     md += _cost_part(out_dir, quick)
     md += _step_part(out_dir, workers, quick)
-    if common.have_adams():
-        md += _adams_part(out_dir, workers, quick)
-    else:
-        md += [f"*Mt. Adams parts skipped: DTED0 tile not found under {common.data_dir()}.*", ""]
+    md += _adams_part(out_dir, workers, quick)
     path = out_dir / "bases.md"
     path.write_text("\n".join(md) + "\n")
     return path

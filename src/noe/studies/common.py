@@ -9,6 +9,11 @@ module-level function ``noe.studies.sweep.run_sweep`` calls in its workers:
      "mpc": {MPCConfig fields; "basis": [family, count]},  "controller": "basis" | "standard" | "lqr",
      "reference": None | {"kind": "hold", "dh_m": 1.0, "psi_deg": 90.0},   "time_limit_s": T}
 
+The studies reproduce the thesis, so they fly its form (:data:`THESIS_FORM`:
+the plan predicted and flown open-loop, the straight line redrawn from the
+vehicle at every update) unless a job's ``mpc`` says otherwise; noe's own
+defaults (the pre-stabilised MPC, the route line) are what ``noe fly`` flies.
+
 It returns the run's status, message and summary, and the time series
 sampled at the MPC updates (for figures).  Each worker keeps the terrains it
 has loaded (``functools.lru_cache``).
@@ -19,7 +24,6 @@ from __future__ import annotations
 import csv
 import functools
 import math
-import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -27,30 +31,19 @@ import numpy as np
 
 from noe.control import BasisSpec, MPCConfig, StandardMPC
 from noe.errors import ConfigError
-from noe.guidance.reference import ReferenceHorizon
+from noe.guidance.reference import ReferenceHorizon, StraightLineReference
 from noe.sim import Route, initial_state, run_closed_loop
+from noe.terrain import embedded_dem_paths
+from noe.units import KNOT_MPS
 from noe.vehicle import HelicopterParams, State
 
 REPO = Path(__file__).resolve().parents[3]
-ADAMS_TILE = "dted0_cascades/w122/n46.dt0"
-KTS = 0.514444  # m/s per knot
-
-
-def data_dir() -> Path:
-    """The shared elevation data ($NOE_DATA_DIR, else ../shared/data next to the repository)."""
-    return Path(os.environ.get("NOE_DATA_DIR", REPO.parent / "shared" / "data"))
+KTS = KNOT_MPS  # m/s per knot
 
 
 def adams_tile() -> Path:
-    """Path of the Mt. Adams DTED0 tile; ConfigError (with the path) when it is absent."""
-    p = data_dir() / ADAMS_TILE
-    if not p.is_file():
-        raise ConfigError(f"the Mt. Adams DTED0 tile is not at {p} (set NOE_DATA_DIR to the shared data folder)")
-    return p
-
-
-def have_adams() -> bool:
-    return (data_dir() / ADAMS_TILE).is_file()
+    """Path of the Mt. Adams DTED0 tile w122/n46.dt0, embedded in the package (``embedded:mt_adams``)."""
+    return next(p for p in embedded_dem_paths("embedded:mt_adams") if p.name == "n46.dt0")
 
 
 @functools.lru_cache(maxsize=1)
@@ -99,9 +92,13 @@ def make_terrain(spec: dict):
     raise ConfigError(f"unknown terrain kind {kind!r}")
 
 
+THESIS_FORM = {"inner_loop": "off"}
+"""The MPCConfig fields that make noe's MPC the thesis' (open-loop prediction and plan)."""
+
+
 def mpc_config(spec: dict | None) -> MPCConfig:
-    """MPCConfig from a job's ``mpc`` entry (unknown keys are an error)."""
-    spec = dict(spec or {})
+    """MPCConfig from a job's ``mpc`` entry over the thesis' form (unknown keys are an error)."""
+    spec = {**THESIS_FORM, **(spec or {})}
     basis = spec.pop("basis", None)
     for name in ("q_weights", "r_weights"):
         if name in spec:
@@ -199,6 +196,8 @@ def fly(job: dict) -> dict:
         controller = LQRTracker(params, route.speed_mps, route.heading_rad, cfg)
     else:
         raise ConfigError(f"unknown controller {kind!r}")
+    if reference is None:  # the thesis' line, redrawn from the vehicle at every update
+        reference = StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)
     result = run_closed_loop(terrain, route, params=params, controller=controller, reference=reference, x0=x0,
                              time_limit_s=job.get("time_limit_s"))
     x, t = result.x, result.t

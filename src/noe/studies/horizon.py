@@ -46,9 +46,6 @@ def run(out_dir: Path, workers: int, quick: bool = False) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     md = [f"## {TITLE}", ""]
     path = out_dir / "horizon.md"
-    if not common.have_adams():
-        path.write_text("\n".join(md + [f"*Skipped: DTED0 tile not found under {common.data_dir()}.*"]) + "\n")
-        return path
     k, sec = hardest(quick)
     horizons = (3, 6) if quick else HORIZONS
     length = 150.0 if quick else (LENGTH_M or sec["length"])

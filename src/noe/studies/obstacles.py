@@ -57,7 +57,7 @@ def _ll(leg: str, along: float, right: float) -> list[float]:
 def scenario_doc(job: dict) -> dict:
     leg = job["leg"]
     lat0, lat1 = LEGS[leg]
-    obs: dict = {"lateral": job.get("method", "bounds")}
+    obs: dict = {"avoid": job.get("method", "bounds")}
     if "lead_m" in job:
         obs["lead_m"] = float(job["lead_m"])
     if "shape" in job:
@@ -71,9 +71,10 @@ def scenario_doc(job: dict) -> dict:
     if job.get("seed") is not None:
         obs.update(random_count=N_RANDOM, random_seed=int(job["seed"]), corridor_m=200.0)
     doc = {
-        "terrain": {"dem": [str(common.data_dir() / common.ADAMS_TILE)], "margin_m": 400.0},
+        "terrain": {"dem": [str(common.adams_tile())], "margin_m": 400.0},
         "route": {"start": [lat0, LON], "goal": [lat1, LON], "speed_kts": float(job["speed_kts"]), "agl_m": 6.0},
         "sim": {"supervisor": False},  # the thesis' loop: a failed MPC update ends the flight
+        "mpc": dict(common.THESIS_FORM), "guidance": {"lateral": "redraw"},  # the thesis' form (common)
     }
     if len(obs) > 1 or job.get("seed") is not None:
         doc["obstacles"] = obs

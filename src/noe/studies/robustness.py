@@ -29,8 +29,14 @@ Classes (``CLASSES``), each a list of flight specs (:func:`grid`):
 * ``bases``: ``mt_adams.toml`` (10 kts) with 5, 8, 10 and 15 Laguerre functions.
 
 A controller *variant* is a dict of :class:`noe.control.MPCConfig` field
-overrides applied on top of the flight's own settings (``VARIANTS``:
-``default`` = {}, ``stabilised`` = {"nominal": "stabilised"}).  Every flight
+overrides applied on top of the flight's own settings, plus an optional
+``"reference"``: ``"route"`` (noe's default, the route line joined by a
+feasible turn) or ``"redraw"`` (the thesis' line redrawn from the vehicle),
+and ``"supervise"`` (default true, as ``noe fly``: noe.control.supervisor).
+``VARIANTS``: ``default`` = {} (what ``noe fly`` flies: pre-stabilised MPC,
+route line, supervisor); ``thesis`` = the open-loop MPC, the redrawn line, no
+supervisor (the form the grid was first measured on); ``stabilised`` = the
+thesis form with the stabilised nominal.  Every flight
 of a Mt. Adams / Rainier class is set up as ``noe fly`` would set it up
 (``noe.mission.prepare_flight``: embedded DTED0, local frame at the start,
 25 m bicubic grid, default solver) and flown by ``noe.sim.run_closed_loop``;
@@ -75,8 +81,10 @@ CLASS_TITLES = {
     "mismatch": "Plant mismatch on Mt. Adams: crosswind, mass ±20 %, actuator lag",
     "bases": "Basis counts: 5, 8, 10, 15 Laguerre functions on Mt. Adams",
 }
-VARIANTS = {"default": {}, "stabilised": {"nominal": "stabilised"}}
-"""Registered controller variants: MPCConfig field overrides."""
+VARIANTS = {"default": {},
+            "thesis": {"inner_loop": "off", "reference": "redraw", "supervise": False},
+            "stabilised": {"inner_loop": "off", "nominal": "stabilised", "reference": "redraw", "supervise": False}}
+"""Registered controller variants: MPCConfig field overrides and the lateral reference."""
 
 ADAMS_DEM = "embedded:mt_adams"
 MT_ADAMS = {"start": [46.1934, -121.4974], "goal": [46.1610, -121.4974], "speed_kts": 10.0}
@@ -489,6 +497,7 @@ def fly_spec(spec: dict, variant: dict) -> dict:
     legs (leg statuses, chains only), nominal (the nominal form flown), wall_s.
     """
     from noe.errors import ConfigError, TerrainError
+    from noe.guidance.reference import StraightLineReference
     from noe.mission import mpc_config_from, prepare_flight
     from noe.scenario import Scenario, scenario_from_dict
     from noe.sim import Route, default_time_limit, initial_state, run_closed_loop
@@ -498,6 +507,9 @@ def fly_spec(spec: dict, variant: dict) -> dict:
 
     wall = time.perf_counter()
     params = HelicopterParams()
+    variant = dict(variant)
+    lateral = variant.pop("reference", "route")
+    supervise = bool(variant.pop("supervise", True))
     legs = []  # (terrain, route, frame, reference, obstacles, cfg, time_limit)
     try:
         if "legs" in spec:
@@ -511,7 +523,9 @@ def fly_spec(spec: dict, variant: dict) -> dict:
             cfg = mpc_overrides(mpc_config_from(Scenario()), {**spec["mpc"], **variant})
             legs.append((Flat(0.0), route, None, None, None, cfg, default_time_limit(route)))
         else:
-            p = prepare_flight(scenario_from_dict(_scenario_doc(spec, spec["start"], spec["goal"]), name=spec["name"]))
+            doc = _scenario_doc(spec, spec["start"], spec["goal"])
+            doc["guidance"] = {"lateral": lateral}
+            p = prepare_flight(scenario_from_dict(doc, name=spec["name"]))
             cfg = mpc_overrides(p.mpc, {**spec["mpc"], **variant})
             legs.append((p.terrain, p.route, p.frame, p.reference, p.obstacles, cfg, p.time_limit_s))
         if "climb_check_deg" in spec:
@@ -530,8 +544,10 @@ def fly_spec(spec: dict, variant: dict) -> dict:
             x0 = x_start.copy()
             x0[State.PSI] = x0[State.PSI] - math.radians(spec["heading_offset_deg"])
             plant = make_plant(spec["mismatch"], params, cfg.dt, u_trim, route.heading_rad)
+        if lateral == "redraw" and reference is None:
+            reference = StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)
         r = run_closed_loop(terrain, route, cfg, params, plant=plant, x0=x0, frame=frame, time_limit_s=limit,
-                            reference=reference, obstacles=obstacles)
+                            reference=reference, obstacles=obstacles, supervise=supervise)
         results.append((r, route, t_offset))
         t_offset += float(r.t[-1])
         if not r.status.ok:

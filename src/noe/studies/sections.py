@@ -119,6 +119,7 @@ def fpa_along(sec: dict, s_m: float) -> np.ndarray:
 def ramp_fly(job: dict) -> dict:
     """A ramp flight from steady trimmed flight along the slope (ConfigError from trim → 'no trim')."""
     from noe.errors import ConfigError
+    from noe.guidance.reference import StraightLineReference
     from noe.sim import Route, run_closed_loop
     from noe.vehicle import HelicopterParams, State, trim_forward
 
@@ -140,7 +141,8 @@ def ramp_fly(job: dict) -> dict:
     from noe.control import BasisMPC
 
     controller = BasisMPC(params, terrain, np.asarray(u_trim), cfg, solver=common.FallbackSolver())
-    result = run_closed_loop(terrain, route, params=params, controller=controller, x0=x0)
+    reference = StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)  # the thesis' line
+    result = run_closed_loop(terrain, route, params=params, controller=controller, x0=x0, reference=reference)
     end = float(result.x[-1, State.N])
     return {"status": result.status.value, "ok": bool(result.status.ok), "message": result.message,
             "fraction": max(0.0, min(1.0, end / route.goal_ne[0])),
@@ -152,11 +154,8 @@ def run(out_dir: Path, workers: int, quick: bool = False) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     md = [f"## {TITLE}", ""]
     figs = []
-    if common.have_adams():
-        secs = scan_sections(quick)
-        md += _sections_part(out_dir, workers, quick, secs, figs)
-    else:
-        md += [f"*Mt. Adams sections skipped: DTED0 tile not found under {common.data_dir()}.*", ""]
+    secs = scan_sections(quick)
+    md += _sections_part(out_dir, workers, quick, secs, figs)
     md += _ramp_part(out_dir, workers, quick)
     path = out_dir / "sections.md"
     path.write_text("\n".join(md) + "\n")

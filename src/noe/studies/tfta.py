@@ -32,9 +32,6 @@ def run(out_dir: Path, workers: int, quick: bool = False) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "tfta.md"
     md = [f"## {TITLE}", ""]
-    if not common.have_adams():
-        path.write_text("\n".join(md + [f"*Skipped: DTED0 tile not found under {common.data_dir()}.*"]) + "\n")
-        return path
     sec = scan_sections(quick)[SECTION]
     start, goal = sec["start"], sec["goal"]
     if quick:

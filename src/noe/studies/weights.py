@@ -45,7 +45,7 @@ def mpc_gain(r_t: float, r_c: float, init_s: float = 15.0):
 
     params = HelicopterParams()
     terrain = Flat(0.0, bounds=(-2e4, 2e4, -2e4, 2e4))
-    cfg = MPCConfig(r_weights=r_weights(r_t, r_c))
+    cfg = MPCConfig(r_weights=r_weights(r_t, r_c), **common.THESIS_FORM)
     x, u = trim_hover(params)
     x = np.array(x, float)
     x[11] = -6.0
