@@ -76,6 +76,7 @@ def mpc_config_from(scenario: Scenario) -> MPCConfig:
         floor_margin_m=m.floor_margin_m,
         state_constraints=m.state_constraints,
         slack_weight=m.slack_weight,
+        basis_scaling=m.basis_scaling,
         inner_loop=m.inner_loop,
         nominal=m.nominal,
         trust_region=m.trust_region,

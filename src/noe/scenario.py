@@ -31,7 +31,8 @@ Schema (every key optional except where noted; unknown keys are errors)::
     q_weights = [1, 1, 10, 10]       # [n, e, h, ψ]; overrides tfta when given
     r_weights = [0.1, 0.01, 0.01, 0.1]
     state_constraints = "hard"       # or "soft"; slack_weight = 1e6
-    inner_loop = "off"               # or "sas": the plan flown under an inner stabilising loop
+    inner_loop = "sas"               # or "off": the thesis' open-loop plan
+    basis_scaling = "orthonormal"    # or "none": the thesis' basis as sampled
     nominal = "shifted"              # or "stabilised"; trust_region = 0.0
     prediction = "compiled"          # or "reference"; prune, shift_warm_start, simple_bounds = true
                                      # (every key is an MPCConfig field: noe.control.mpc documents them)
@@ -126,6 +127,7 @@ class MPCSection:
     r_weights: tuple[float, ...] = _MPC.r_weights
     state_constraints: str = _MPC.state_constraints
     slack_weight: float = _MPC.slack_weight
+    basis_scaling: str = _MPC.basis_scaling
     inner_loop: str = _MPC.inner_loop
     nominal: str = _MPC.nominal
     trust_region: float = _MPC.trust_region
@@ -228,6 +230,7 @@ CHOICES = {("terrain", "voids"): ("fill", "refuse"), ("mpc", "cost_form"): ("dev
            ("guidance", "lateral"): ("route", "redraw"),
            ("mpc", "state_constraints"): ("hard", "soft"), ("mpc", "nominal"): ("shifted", "stabilised"),
            ("mpc", "prediction"): ("compiled", "reference"), ("mpc", "inner_loop"): ("off", "sas"),
+           ("mpc", "basis_scaling"): ("orthonormal", "none"),
            ("obstacles", "avoid"): ("bounds", "waypoint"), ("obstacles", "wire_reference"): ("ramp", "step"),
            ("obstacles", "outside"): ("clip", "drop", "error")}
 """Keys that take one of a few words."""

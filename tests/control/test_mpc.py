@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from noe.control import BasisMPC, MPCConfig, QPStatus, UpdateStatus
+from noe.control.mpc import THESIS_FORM
 from noe.control.prediction import output_rows
 from noe.guidance import StraightLineReference
 from noe.sim import Route, initial_state, run_closed_loop
@@ -115,13 +116,13 @@ def test_trust_region_limits_each_update_and_rescues_a_30_degree_heading_error()
     x_turned, _ = trim_forward(10.0, np.pi / 2 - np.radians(30.0), PARAMS)
     x0[: State.N] = x_turned[: State.N]
     line = StraightLineReference(terrain, route.goal_ne, 10.0, 6.0)  # the thesis' redrawn line
-    plain = run_closed_loop(terrain, route, MPCConfig(inner_loop="off"), x0=x0, reference=line)
-    limited = run_closed_loop(terrain, route, MPCConfig(inner_loop="off", trust_region=0.03), x0=x0, reference=line)
+    plain = run_closed_loop(terrain, route, MPCConfig(**THESIS_FORM), x0=x0, reference=line)
+    limited = run_closed_loop(terrain, route, MPCConfig(**THESIS_FORM, trust_region=0.03), x0=x0, reference=line)
     assert plain.status is not RunStatus.REACHED_GOAL
     assert limited.status is RunStatus.REACHED_GOAL
     # every update's perturbation δU = G α stays inside the step limit
     mpc = BasisMPC(PARAMS, terrain, trim_forward(10.0, np.pi / 2, PARAMS)[1],
-                   MPCConfig(inner_loop="off", trust_region=0.03))
+                   MPCConfig(**THESIS_FORM, trust_region=0.03))
     ref = StraightLineReference(terrain, route.goal_ne, 10.0, 6.0).sample((0.0, 0.0), mpc.n_steps, 0.05)
     x = x0.copy()
     x[State.D] = -6.0
@@ -149,8 +150,8 @@ def test_large_heading_errors_lose_the_thesis_form_but_not_the_remedies(speed, d
     route = Route(start_ne=(0.0, 0.0), goal_ne=(0.0, 800.0), speed_mps=speed)
     x0 = start_turned(terrain, route, degrees)
     line = StraightLineReference(terrain, route.goal_ne, speed, 6.0)
-    shifted = run_closed_loop(terrain, route, MPCConfig(inner_loop="off"), x0=x0, reference=line)
-    stabilised = run_closed_loop(terrain, route, MPCConfig(inner_loop="off", nominal="stabilised"), x0=x0,
+    shifted = run_closed_loop(terrain, route, MPCConfig(**THESIS_FORM), x0=x0, reference=line)
+    stabilised = run_closed_loop(terrain, route, MPCConfig(**THESIS_FORM, nominal="stabilised"), x0=x0,
                                  reference=line)
     default = run_closed_loop(terrain, route, MPCConfig(), x0=x0)
     assert shifted.status is not RunStatus.REACHED_GOAL

@@ -9,6 +9,7 @@ import pytest
 
 from condensed import theta
 from noe.control import BasisMPC, BasisSpec, MPCConfig, QPStatus, StandardMPC, UpdateStatus, make_solver
+from noe.control.mpc import THESIS_FORM
 from noe.control.prediction import C_OUTPUT, output_rows, predict
 from noe.guidance import StraightLineReference
 from noe.guidance.reference import Output
@@ -17,7 +18,7 @@ from noe.units import wrap_angle
 from noe.vehicle import HelicopterParams, State, rk4_step, rollout_sensitivity, trim_forward
 
 PARAMS = HelicopterParams()
-CFG = MPCConfig(horizon_s=2.0, inner_loop="off")  # N_P = 41: 164 variables keep Θ quick; U₀ = plan; Θ is open-loop
+CFG = MPCConfig(horizon_s=2.0, **THESIS_FORM)  # N_P = 41: 164 variables keep Θ quick; U₀ = plan; Θ is open-loop
 TERRAIN = SineHills([(8.0, 300.0)], base_m=100.0)
 
 

@@ -13,7 +13,7 @@ Terrains (every test runs on each; ``cases`` is parametrised over them):
   elevation files that are not there.
 
 Both fly the same kind of section: steeply downhill first at 10 kts, 6 m AGL,
-with the thesis' open-loop MPC form (``inner_loop="off"``).
+with the thesis' MPC form (``noe.control.mpc.THESIS_FORM``).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import pytest
 
 from noe.bench.flight import fly
 from noe.control import MPCConfig
+from noe.control.mpc import THESIS_FORM
 from noe.sim import Route
 from noe.terrain import SineHills
 from noe.units import kts_to_mps
@@ -80,7 +81,7 @@ def cases(request):
     prepared = request.getfixturevalue(request.param)
     # The structures compared here (pruning, simple bounds, the multistage form) are those of the
     # thesis' open-loop form; the pre-stabilised prediction has its own checks (tests/control).
-    prepared = replace(prepared, mpc=replace(prepared.mpc, inner_loop="off"))
+    prepared = replace(prepared, mpc=replace(prepared.mpc, **THESIS_FORM))
     tight = replace(prepared, mpc=replace(prepared.mpc, floor_margin_m=6.05))
     return {
         "basis": (tight, fly(tight, "basis", seconds=20.0, keep_inputs=True, record_qps=40)),

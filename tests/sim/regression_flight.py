@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from noe.control import MPCConfig
+from noe.control.mpc import THESIS_FORM
 from noe.guidance import StraightLineReference
 from noe.sim import Route, run_closed_loop
 from noe.terrain import SineHills
@@ -31,7 +32,7 @@ def fly(form: str = "thesis"):
     route = Route(start_ne=(0.0, 0.0), goal_ne=(400.0, 0.0), speed_mps=10.0)
     if form == "thesis":
         reference = StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)
-        return run_closed_loop(terrain, route, MPCConfig(inner_loop="off"), reference=reference)
+        return run_closed_loop(terrain, route, MPCConfig(**THESIS_FORM), reference=reference)
     return run_closed_loop(terrain, route, MPCConfig())
 
 

@@ -72,6 +72,10 @@ class FloorForm(str, enum.Enum):
 
 PREDICTIONS = ("compiled", "reference")
 INNER_LOOPS = ("off", "sas")
+BASIS_SCALINGS = ("orthonormal", "none")
+THESIS_FORM = {"inner_loop": "off", "basis_scaling": "none"}
+"""MPCConfig fields that make noe's MPC the thesis' (§4.3): the plan predicted and flown open-loop,
+the basis as sampled.  The thesis studies fly this form; ``noe fly`` flies the defaults."""
 FLYABLE_TILT_RAD = math.radians(60.0)
 """A plan whose rollout under the inner loop banks or pitches beyond this is scaled back (_flyable_step);
 the loop calls the flight diverged at 80°."""
@@ -96,6 +100,9 @@ class MPCConfig:
       ``state_constraints`` "hard" or "soft" (one slack relaxes floor and output rows);
       ``slack_weight`` cost per m and per m² of slack (soft only).
     Algorithm — how the nonlinear problem is approximated:
+      ``basis_scaling`` "orthonormal" (the basis orthonormalised over the horizon and each channel
+      scaled by half its control range: the same plans in better-conditioned coordinates, so that
+      5–15 functions solve) or "none" (the thesis' basis as sampled);
       ``inner_loop`` "off" (the thesis: the plan is predicted and flown open-loop) or "sas" (the
       plan is a command flown under an inner stabilising feedback, in the prediction and in the
       plant loop: noe.control.inner_loop); ``nominal`` "shifted" (the previous plan, thesis §4.3.1)
@@ -122,6 +129,7 @@ class MPCConfig:
     state_constraints: str = "hard"
     slack_weight: float = 1e6
     # algorithm
+    basis_scaling: str = "orthonormal"
     inner_loop: str = "sas"
     nominal: str = "shifted"
     trust_region: float = 0.0
@@ -135,7 +143,7 @@ class MPCConfig:
     GROUPS = {
         "problem": ("horizon_s", "dt", "update_steps", "basis", "q_weights", "r_weights", "cost_form"),
         "constraints": ("floor_form", "floor_margin_m", "state_constraints", "slack_weight"),
-        "algorithm": ("inner_loop", "nominal", "trust_region", "prediction"),
+        "algorithm": ("basis_scaling", "inner_loop", "nominal", "trust_region", "prediction"),
         "solver": ("solver", "prune", "shift_warm_start", "simple_bounds"),
     }
 
@@ -160,6 +168,8 @@ class MPCConfig:
             raise ConfigError(f"nominal must be one of {NOMINAL_FORMS}, got {self.nominal!r}")
         if not 0.0 <= self.trust_region <= 1.0:
             raise ConfigError(f"trust_region is a share of each control's range in [0, 1], got {self.trust_region}")
+        if self.basis_scaling not in BASIS_SCALINGS:
+            raise ConfigError(f"basis_scaling must be one of {BASIS_SCALINGS}, got {self.basis_scaling!r}")
         if self.inner_loop not in INNER_LOOPS:
             raise ConfigError(f"inner_loop must be one of {INNER_LOOPS}, got {self.inner_loop!r}")
         if self.inner_loop != "off" and self.nominal == "stabilised":
@@ -228,6 +238,14 @@ class BasisMPC(OpenLoopCommands):
         self.phi = basis_matrix(cfg.basis, self.n_steps, cfg.dt)  # (N_P, n_b)
         self.n_basis = self.phi.shape[1]
         self.n_alpha = N_CONTROL * self.n_basis
+        # Per-channel scale of the basis: 1, or (scaling "orthonormal") half the control's range, so
+        # that α is dimensionless and of order one whatever the channel's units.
+        channel_scale = np.ones(N_CONTROL)
+        if cfg.basis_scaling == "orthonormal":
+            # Same span, better conditioned coordinates: Φ = QR, Q's columns orthonormal over the
+            # horizon, scaled to RMS 1 per sample.  The optimum plan is the same; α is not.
+            self.phi = np.linalg.qr(self.phi)[0] * math.sqrt(self.n_steps)
+            channel_scale = 0.5 * (params.u_max - params.u_min)
         self.u_trim = np.asarray(u_trim, dtype=float)
         self.u_ref = self.u_trim if cfg.cost_form is CostForm.DEVIATION else np.zeros(N_CONTROL)
         self.q = np.asarray(cfg.q_weights, dtype=float)
@@ -236,7 +254,7 @@ class BasisMPC(OpenLoopCommands):
         # G_k = blockdiag_c(Φ[k]) stacked over k: row (k, c) holds Φ[k] in channel c's columns.
         self.G = np.zeros((self.n_steps, N_CONTROL, self.n_alpha))
         for c in range(N_CONTROL):
-            self.G[:, c, c * self.n_basis : (c + 1) * self.n_basis] = self.phi
+            self.G[:, c, c * self.n_basis : (c + 1) * self.n_basis] = self.phi * channel_scale[c]
         self.A_control = self.G.reshape(self.n_steps * N_CONTROL, self.n_alpha)
         # The control part of the Hessian never changes: 2 Σ_k G_kᵀ R G_k.
         Gw = (self.G * np.sqrt(self.r)[None, :, None]).reshape(-1, self.n_alpha)
@@ -259,6 +277,19 @@ class BasisMPC(OpenLoopCommands):
             self._stabilise = StabilisedNominal(x_trim, self.u_trim, cfg.dt, params)
         self._init_structure(cfg.simple_bounds and cfg.inner_loop == "off")
         self.reset()
+        if x_trim is not None:
+            self._warm_up(np.asarray(x_trim, dtype=float))
+
+    def _warm_up(self, x: np.ndarray) -> None:
+        """Compile (or load from numba's cache) every kernel an update calls, before the flight: the
+        first update must not spend its 0.5 s on compilation.  Only pure functions run; no state of
+        the controller or the QP solver changes."""
+        if self._fast is not None:
+            self._fast.predict(x, self.plan, self.inner)
+        if self.inner is not None:
+            inner = self.inner
+            max_tilt_inner(x, self.plan, self.config.dt, self.params.packed, (0.0, 0.0, 0.0),
+                           np.ascontiguousarray(inner.K), inner.z_index, inner.z_trim, self.u_min, self.u_max)
 
     def _init_structure(self, simple_bounds: bool) -> None:
         """What never changes between updates: reach bounds for pruning, simple bounds, shift map.
@@ -523,7 +554,7 @@ class StandardMPC(BasisMPC):
 
     def __init__(self, params, terrain, u_trim, config: MPCConfig | None = None, solver=None, **options):
         cfg = config or MPCConfig()
-        cfg = replace(cfg, basis=BasisSpec("box", cfg.n_steps))
+        cfg = replace(cfg, basis=BasisSpec("box", cfg.n_steps), basis_scaling="none")  # controls are the variables
         super().__init__(params, terrain, u_trim, cfg, solver=solver, **options)
 
 
@@ -536,5 +567,6 @@ __all__ = [
     "UpdateInfo",
     "PROFILE_STAGES",
     "StandardMPC",
+    "THESIS_FORM",
     "TRACKED_OUTPUTS",
 ]

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from noe.control import BasisSpec, MPCConfig, StandardMPC
+from noe.control.mpc import THESIS_FORM
 from noe.errors import ConfigError
 from noe.guidance.reference import ReferenceHorizon, StraightLineReference
 from noe.sim import Route, initial_state, run_closed_loop
@@ -90,10 +91,6 @@ def make_terrain(spec: dict):
     if kind == "flat":
         return Flat(spec.get("height_m", 0.0), bounds=(-2e4, 2e4, -2e4, 2e4))
     raise ConfigError(f"unknown terrain kind {kind!r}")
-
-
-THESIS_FORM = {"inner_loop": "off"}
-"""The MPCConfig fields that make noe's MPC the thesis' (open-loop prediction and plan)."""
 
 
 def mpc_config(spec: dict | None) -> MPCConfig:

@@ -82,8 +82,9 @@ CLASS_TITLES = {
     "bases": "Basis counts: 5, 8, 10, 15 Laguerre functions on Mt. Adams",
 }
 VARIANTS = {"default": {},
-            "thesis": {"inner_loop": "off", "reference": "redraw", "supervise": False},
-            "stabilised": {"inner_loop": "off", "nominal": "stabilised", "reference": "redraw", "supervise": False}}
+            "thesis": {"inner_loop": "off", "basis_scaling": "none", "reference": "redraw", "supervise": False},
+            "stabilised": {"inner_loop": "off", "basis_scaling": "none", "nominal": "stabilised", "reference": "redraw",
+                           "supervise": False}}
 """Registered controller variants: MPCConfig field overrides and the lateral reference."""
 
 ADAMS_DEM = "embedded:mt_adams"
