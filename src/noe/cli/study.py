@@ -7,12 +7,12 @@ from pathlib import Path
 import click
 
 from noe.errors import ConfigError
-from noe.studies import STUDIES, load_study
+from noe.studies import EXTRA_STUDIES, STUDIES, load_study
 from noe.studies.sweep import default_workers
 
 
 @click.command(short_help="Regenerate a thesis study (or all) as CSV, PNG and markdown.")
-@click.argument("name", type=click.Choice([*STUDIES, "all"]))
+@click.argument("name", type=click.Choice([*STUDIES, *EXTRA_STUDIES, "all"]))
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="reports/thesis", show_default=True,
               help="Folder for tables, figures and the markdown report.")
 @click.option("--workers", type=int, default=None, help="Parallel flights (default: the local cores).")

@@ -17,15 +17,17 @@ from __future__ import annotations
 import importlib
 
 STUDIES = ("bases", "horizon", "tfta", "weights", "sections", "obstacles")
-"""Registered study names, in report order (``noe study all`` runs them all)."""
+"""The thesis' studies, in report order (``noe study all`` runs them all)."""
+EXTRA_STUDIES = ("robustness",)
+"""Studies beyond the thesis, run by name only (``noe study robustness``: the controller's grid)."""
 
 
 def load_study(name: str):
     """The study module for ``name`` (ConfigError lists the names)."""
     from noe.errors import ConfigError
 
-    if name not in STUDIES:
-        raise ConfigError(f"unknown study {name!r}; choose one of {', '.join(STUDIES)} or 'all'")
+    if name not in STUDIES + EXTRA_STUDIES:
+        raise ConfigError(f"unknown study {name!r}; choose one of {', '.join(STUDIES + EXTRA_STUDIES)} or 'all'")
     try:
         return importlib.import_module(f"noe.studies.{name}")
     except ModuleNotFoundError as exc:

@@ -892,7 +892,7 @@ def run(out_dir: Path, workers: int, quick: bool = False) -> Path:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m noe.studies.robustness", description=TITLE)
-    ap.add_argument("--variants", default="default,stabilised",
+    ap.add_argument("--variants", default="default,thesis",
                     help=f"comma-separated registered variants ({', '.join(VARIANTS)})")
     ap.add_argument("--variant", action="append", default=[], metavar="NAME=JSON",
                     help='an extra variant as MPCConfig overrides, e.g. tr=\'{"trust_region": 0.03}\'')

@@ -116,10 +116,16 @@ def fpa_along(sec: dict, s_m: float) -> np.ndarray:
     return np.abs(np.asarray(sec["fpa_deg"]))[s <= s_m]
 
 
+NOE_FORM = {"inner_loop": "sas", "basis_scaling": "orthonormal"}
+"""The MPC fields of noe's defaults (beside the thesis' form of every other flight here)."""
+
+
 def ramp_fly(job: dict) -> dict:
-    """A ramp flight from steady trimmed flight along the slope (ConfigError from trim → 'no trim')."""
+    """A ramp flight from steady trimmed flight along the slope (ConfigError from trim → 'no trim');
+    ``job["form"]`` "thesis" (default) or "noe" (noe's defaults: pre-stabilised MPC, route line,
+    supervisor)."""
     from noe.errors import ConfigError
-    from noe.guidance.reference import StraightLineReference
+    from noe.guidance.reference import RouteLineReference, StraightLineReference
     from noe.sim import Route, run_closed_loop
     from noe.vehicle import HelicopterParams, State, trim_forward
 
@@ -140,9 +146,14 @@ def ramp_fly(job: dict) -> dict:
     x0[State.D] = -(float(terrain.elevation(*route.start_ne)) + route.agl_m)
     from noe.control import BasisMPC
 
-    controller = BasisMPC(params, terrain, np.asarray(u_trim), cfg, solver=common.FallbackSolver())
-    reference = StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)  # the thesis' line
-    result = run_closed_loop(terrain, route, params=params, controller=controller, x0=x0, reference=reference)
+    noe = job.get("form", "thesis") == "noe"
+    controller = BasisMPC(params, terrain, np.asarray(u_trim), cfg, solver=common.FallbackSolver(), x_trim=x0)
+    if noe:
+        reference = RouteLineReference(terrain, route.start_ne, route.goal_ne, route.speed_mps, route.agl_m)
+    else:
+        reference = StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)  # the thesis' line
+    result = run_closed_loop(terrain, route, params=params, controller=controller, x0=x0, reference=reference,
+                             supervise=noe)
     end = float(result.x[-1, State.N])
     return {"status": result.status.value, "ok": bool(result.status.ok), "message": result.message,
             "fraction": max(0.0, min(1.0, end / route.goal_ne[0])),
@@ -267,19 +278,27 @@ def _ramp_part(out_dir, workers, quick) -> list[str]:
           "constraints (so an infeasible QP, not a softened one, ends a run), two starts:", ""]
     for entry, text in ENTRIES.items():
         md += _ramp_grid(out_dir, workers, quick, entry, text)
+    md += ["**noe's defaults** (the pre-stabilised MPC, the route line, the supervisor) on the same ramps, "
+           "entered from level flight — what `noe fly` flies, beside the thesis' form above:", ""]
+    md += _ramp_grid(out_dir, workers, quick, "level", ENTRIES["level"], form="noe")
     return md
 
 
-def _ramp_grid(out_dir, workers, quick, entry, text) -> list[str]:
+def _ramp_grid(out_dir, workers, quick, entry, text, form: str = "thesis") -> list[str]:
     slopes = (-20, 0, 20) if quick else RAMP_SLOPES
     speeds = (10, 30) if quick else RAMP_SPEEDS
     jobs = []
     for v in speeds:
         for s in slopes:
             length = 100.0 if quick else max(40.0 * v * common.KTS, 400.0)
-            jobs.append({"key": f"ramp_{entry}_v{v}_s{s:+d}", "terrain": {"kind": "ramp", "slope_deg": float(s)},
-                         "start": [0.0, 0.0], "goal": [length, 0.0], "speed_mps": v * common.KTS, "entry": entry})
-    res = run_sweep(jobs, ramp_fly, common.cache_dir(out_dir, "ramps", quick), workers, label=f"ramps ({entry})")
+            job = {"key": f"ramp_{entry}_v{v}_s{s:+d}" + ("" if form == "thesis" else f"_{form}"),
+                   "terrain": {"kind": "ramp", "slope_deg": float(s)}, "start": [0.0, 0.0], "goal": [length, 0.0],
+                   "speed_mps": v * common.KTS, "entry": entry}
+            if form == "noe":
+                job.update(form="noe", mpc=dict(NOE_FORM))
+            jobs.append(job)
+    tag = entry if form == "thesis" else f"{entry}_{form}"
+    res = run_sweep(jobs, ramp_fly, common.cache_dir(out_dir, "ramps", quick), workers, label=f"ramps ({tag})")
     grid = np.zeros((len(speeds), len(slopes)))
     rows = []
     for job, r in zip(jobs, res):
@@ -287,7 +306,7 @@ def _ramp_grid(out_dir, workers, quick, entry, text) -> list[str]:
         grid[i, j] = 1.0 if r["ok"] else (-0.5 if r["status"] == "no_trim" else r["fraction"] * 0.9)
         rows.append([entry, speeds[i], slopes[j], r["status"], r.get("fraction", 0.0),
                      r.get("agl_error_max_abs_m", math.nan)])
-    common.write_csv(out_dir / f"ramp_envelope_{entry}.csv", ["entry", "speed_kts", "slope_deg", "status",
+    common.write_csv(out_dir / f"ramp_envelope_{tag}.csv", ["entry", "speed_kts", "slope_deg", "status",
                      "fraction_flown", "agl_error_max_abs_m"], rows)
     fig, ax = common.figure(9, 4.5)
     a = ax[0, 0]
@@ -296,18 +315,19 @@ def _ramp_grid(out_dir, workers, quick, entry, text) -> list[str]:
     a.set_yticks(range(len(speeds)), [str(v) for v in speeds])
     a.set_xlabel("terrain slope along the track (°, + climbing)")
     a.set_ylabel("nominal speed (kts)")
-    a.set_title(f"Ramps, {entry} start, hard constraints: ✓ reached the goal, % = share flown before failing")
+    a.set_title(f"Ramps, {entry} start, {'thesis form' if form == 'thesis' else 'noe defaults'}: "
+                f"✓ reached the goal, % = share flown before failing")
     for i in range(len(speeds)):
         for j in range(len(slopes)):
             a.text(j, i, "✓" if grid[i, j] == 1 else ("no trim" if grid[i, j] < 0 else f"{grid[i, j] / 0.9:.0%}"),
                    ha="center", va="center", fontsize=7)
     fig.colorbar(im, ax=a, shrink=0.8)
-    name = common.save(fig, out_dir / f"ramp_envelope_{entry}.png")
+    name = common.save(fig, out_dir / f"ramp_envelope_{tag}.png")
     env_rows = []
     for i, v in enumerate(speeds):
         ok = [s for s, g in zip(slopes, grid[i]) if g == 1]
         env_rows.append([f"{v} kts", min(ok) if ok else math.nan, max(ok) if ok else math.nan])
-    md = [f"**Start {text}.**", "", f"![ramp envelope, {entry}]({name})", "",
+    md = [f"**Start {text}{'' if form == 'thesis' else ', noe defaults'}.**", "", f"![ramp envelope, {tag}]({name})", "",
           common.md_table(["speed", "steepest descent flown °", "steepest climb flown °"], env_rows), ""]
     if entry == "level":
         cmp_rows = []
@@ -316,11 +336,13 @@ def _ramp_grid(out_dir, workers, quick, entry, text) -> list[str]:
             both = [a for a in flyable if a >= 0 and -a in flyable]
             cmp_rows.append([f"{v} kts", f"~{THESIS_FPA_LIMIT[v]:.0f}°" if v in THESIS_FPA_LIMIT else "–",
                              float(max(both)) if both else math.nan])
+        column = "ours: ramp entered from level flight °" if form == "thesis" else "noe defaults: entered from level °"
         md += ["Table 5-4 beside the level-entry envelope (the steepest slope flown both up and down):", "",
-               common.md_table(["speed", "thesis FPA limit", "ours: ramp entered from level flight °"], cmp_rows), "",
-               "Same trend as the thesis — the faster, the gentler the slope that can be entered — with our "
-               "limits somewhat more generous at low speed: what limits is the change of flight-path angle at the "
-               "entry (a sustained slope of 60° is flyable at every speed from steady trim, above), and our "
-               "vehicle parameters, perfect prediction model and smooth planar terrain are kinder than the "
-               "thesis' DTED interpolation; the slope grid is 5–10° coarse.", ""]
+               common.md_table(["speed", "thesis FPA limit", column], cmp_rows), ""]
+        if form == "thesis":
+            md += ["Same trend as the thesis — the faster, the gentler the slope that can be entered — with our "
+                   "limits somewhat more generous at low speed: what limits is the change of flight-path angle at "
+                   "the entry (a sustained slope of 60° is flyable at every speed from steady trim, above), and our "
+                   "vehicle parameters, perfect prediction model and smooth planar terrain are kinder than the "
+                   "thesis' DTED interpolation; the slope grid is 5–10° coarse.", ""]
     return md
