@@ -276,6 +276,8 @@ class BasisMPC(OpenLoopCommands):
         if cfg.nominal == "stabilised" and x_trim is not None:
             self._stabilise = StabilisedNominal(x_trim, self.u_trim, cfg.dt, params)
         self._init_structure(cfg.simple_bounds and cfg.inner_loop == "off")
+        self._g_peak = np.max(np.abs(self.G), axis=(0, 1))  # each α column's largest command (units of u)
+        self.health_check = False  # a Supervisor turns it on (noe.control.supervisor)
         self.reset()
         if x_trim is not None:
             self._warm_up(np.asarray(x_trim, dtype=float))
@@ -454,8 +456,14 @@ class BasisMPC(OpenLoopCommands):
             if self.shift_warm_start and self._last_sign is not None:
                 warm = self._shifted_working_set(lower, upper)
 
-        # An unhealthy QP (noe.control.supervisor.qp_health) is not solved: the caller hears why.
-        problem = qp_health(H, g, A, lower, upper, pred.S, pred.X0, health_limits(cfg.horizon_s, cfg.update_steps))
+        # Under a supervisor, an unhealthy QP (noe.control.supervisor.qp_health) is not solved: the
+        # supervisor hears why and recovers.  Without one the QP is solved as the thesis' loop did.
+        # Sensitivities are per unit of control (S over each α column's peak command), so that the
+        # bound does not depend on the basis' scaling.
+        problem = None
+        if self.health_check:
+            problem = qp_health(H, g, A, lower, upper, pred.S / self._g_peak[None, None, :], pred.X0,
+                                health_limits(cfg.horizon_s, cfg.update_steps))
         if problem is not None:
             return None, UpdateInfo(status=UpdateStatus.FAILED, detail=f"unhealthy QP: {problem}",
                                     iteration_time_s=time.perf_counter() - t0)

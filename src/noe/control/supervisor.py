@@ -64,7 +64,12 @@ the thrust → position) a constant unit roll cyclic at hover thrust moves the p
 g·(h_R g / J_xx)·T⁴/24 = 13.4·T⁴ m, the largest response at trim of any basis family (measured
 13.7·T⁴ for the polynomial bases, 5.8·T⁴ for the default Laguerre functions).  Healthy updates
 measured ≤ 6.7e4 at 10 s (6.7·T⁴); failing ones 5.8e5 … 1e41 (the seed-7 failure 1.2e8).  40·T⁴
-(4e5 at the default 10 s) is three times the trim bound of the widest basis."""
+(4e5 at the default 10 s) is three times the trim bound of the widest basis.
+
+The MPC passes S per unit of *command* (each α column divided by its largest command, so the bound
+holds whatever the basis' scaling).  Measured that way on the Mt. Adams and gentle scenarios at 10,
+30 and 45 kts: the thesis' open-loop form ≤ 5.7e4 (3.1e5 in one 45 kts update), the pre-stabilised
+default ≤ 2.3e3 — its rate damping removes the double integrator the T⁴ growth comes from."""
 
 NOMINAL_ATTITUDE_LIMIT_RAD = math.radians(80.0)
 """|φ| or |θ| of the nominal trajectory beyond this (the closed loop's divergence limit) makes the
@@ -324,6 +329,8 @@ class Supervisor:
 
     def __init__(self, inner, backup=None, *, min_backup_s: float = BACKUP_MIN_S):
         self.inner = inner
+        if hasattr(inner, "health_check"):
+            inner.health_check = True  # the MPC checks each QP before solving it, and says why it refused
         self.params = getattr(inner, "params", None) or HelicopterParams()
         self.backup = backup if backup is not None else ClimbAwayLaw(self.params, inner.dt,
                                                                      getattr(inner, "terrain", None))
