@@ -19,11 +19,10 @@ from noe.control.qp import make_solver
 from noe.errors import ConfigError, TerrainError
 from noe.scenario import Scenario, check_settings, resolve_dem_paths, speed_mps
 from noe.sim import Route, RunResult, default_time_limit, run_closed_loop
-from noe.text import plural
 from noe.terrain import LocalFrame, LocalTerrain, embedded_dem_paths, read_dem
+from noe.text import plural
 from noe.units import mps_to_kts
 from noe.vehicle import HelicopterParams
-
 
 MAX_TERRAIN_NODES = 4_000_000
 """Largest local terrain grid a flight builds (≈ 32 MB per layer of spline coefficients)."""
@@ -249,8 +248,17 @@ def build_reference(scenario: Scenario, terrain, frame, route: Route):
 
 def build_obstacles(scenario: Scenario, terrain, frame, route: Route, mpc: MPCConfig):
     """The obstacle guidance of [obstacles] (None without obstacles); every bad input is a ConfigError."""
-    from noe.obstacles import (AvoidanceConfig, Cylinder, ObstacleAvoidance, ObstacleSet, load_obstacle_file,
-                               obstacles_from_tables, place, plan_distance, random_obstacles)
+    from noe.obstacles import (
+        AvoidanceConfig,
+        Cylinder,
+        ObstacleAvoidance,
+        ObstacleSet,
+        load_obstacle_file,
+        obstacles_from_tables,
+        place,
+        plan_distance,
+        random_obstacles,
+    )
 
     o = scenario.obstacles
     if not o.any:

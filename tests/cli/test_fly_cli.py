@@ -6,7 +6,6 @@ import json
 
 import pytest
 
-
 DEMO_START, DEMO_GOAL = "36.2894,-84.2291", "36.3128,-84.2124"
 
 

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from noe.control import MPCConfig, OutputConstraints, QP_INF
+from noe.control import QP_INF, MPCConfig, OutputConstraints
 from noe.sim import Route, RunStatus, run_closed_loop
 from noe.terrain import Ramp, SineHills
 

@@ -7,8 +7,16 @@ import pytest
 import scipy.linalg
 
 from noe.control import MPCConfig
-from noe.control.lqr import (CostateIntegrator, LQRTracker, helicopter_model, longitudinal_model, lqr,
-                             riccati_hamiltonian, track, zoh)
+from noe.control.lqr import (
+    CostateIntegrator,
+    LQRTracker,
+    helicopter_model,
+    longitudinal_model,
+    lqr,
+    riccati_hamiltonian,
+    track,
+    zoh,
+)
 from noe.errors import ConfigError
 from noe.guidance import StraightLineReference
 from noe.sim import Route, run_closed_loop

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from noe.control import BasisMPC, MPCConfig, QPStatus, UpdateStatus
+from noe.control import BasisMPC, MPCConfig, UpdateStatus
 from noe.control.mpc import THESIS_FORM
 from noe.control.prediction import output_rows
 from noe.guidance import StraightLineReference

@@ -6,8 +6,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from condensed import theta
+
 from noe.control import BasisMPC, BasisSpec, MPCConfig, QPStatus, StandardMPC, UpdateStatus, make_solver
 from noe.control.mpc import THESIS_FORM
 from noe.control.prediction import C_OUTPUT, output_rows, predict

@@ -8,8 +8,16 @@ import pytest
 from noe.control.constraints import QP_INF
 from noe.control.mpc import MPCConfig
 from noe.guidance.reference import StraightLineReference
-from noe.obstacles import (AvoidanceConfig, Cylinder, ObstacleAvoidance, ObstacleSet, RangeSensor, Wire, derived_lead_m,
-                           place)
+from noe.obstacles import (
+    AvoidanceConfig,
+    Cylinder,
+    ObstacleAvoidance,
+    ObstacleSet,
+    RangeSensor,
+    Wire,
+    derived_lead_m,
+    place,
+)
 from noe.sim import Route, RunStatus, run_closed_loop
 
 DT, N = 0.05, 200

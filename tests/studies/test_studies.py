@@ -9,7 +9,6 @@ import pytest
 from noe.studies.report import write_report
 
 
-
 @pytest.mark.parametrize("name", ["bases", "horizon", "tfta", "weights", "sections"])
 def test_study_quick_mode_writes_its_section(name, tmp_path):
     import importlib

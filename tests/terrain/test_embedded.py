@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import data_dir
 
 from noe.errors import TerrainError
 from noe.terrain import embedded_dem_paths, read_dem
-
-from conftest import data_dir
 
 
 def test_mt_adams_ships_with_the_package_and_reads_its_summit_post():

@@ -9,11 +9,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from affine import Affine
+from terrain_files import write_geotiff
 
 from noe.control.basis import BasisSpec
 from noe.mission import estimate, prepare_flight
 from noe.scenario import scenario_from_dict
-from terrain_files import write_geotiff
 
 DATA = Path(os.environ.get("NOE_DATA_DIR", Path(__file__).resolve().parents[3] / "shared" / "data"))
 SAO_TOME = DATA / "dted1_saotome" / "n00_e006_3arc_v2.dt1"

@@ -5,9 +5,19 @@ import math
 import numpy as np
 import pytest
 
-from noe.vehicle import (N_CONTROL, N_STATE, Control, HelicopterParams, State, rk4_step,
-                         rk4_step_sensitivity, rollout, rollout_sensitivity, trim_forward,
-                         trim_hover)
+from noe.vehicle import (
+    N_CONTROL,
+    N_STATE,
+    Control,
+    HelicopterParams,
+    State,
+    rk4_step,
+    rk4_step_sensitivity,
+    rollout,
+    rollout_sensitivity,
+    trim_forward,
+    trim_hover,
+)
 
 P = HelicopterParams()
 DT = 0.05  # 20 Hz

@@ -7,8 +7,17 @@ import numpy as np
 import pytest
 
 from noe.errors import ConfigError
-from noe.vehicle import (N_CONTROL, N_STATE, Control, HelicopterParams, KernelParams, State,
-                         dynamics, jacobians, trim_hover)
+from noe.vehicle import (
+    N_CONTROL,
+    N_STATE,
+    Control,
+    HelicopterParams,
+    KernelParams,
+    State,
+    dynamics,
+    jacobians,
+    trim_hover,
+)
 
 P = HelicopterParams()
 

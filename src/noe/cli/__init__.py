@@ -18,7 +18,6 @@ import click
 from noe import __version__
 from noe.errors import NoeError
 
-
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 3
 EXIT_INTERRUPTED = 130

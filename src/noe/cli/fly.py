@@ -156,7 +156,8 @@ def fly(scenario_file, dem, start, goal, speed_kts, agl_m, horizon_s, basis, sol
 
     The output folder is replaced only if it holds an earlier noe run (or with --force); it is
     written whole or not at all."""
-    from noe.mission import describe, estimate, fly as fly_prepared, prepare_flight
+    from noe.mission import describe, estimate, prepare_flight
+    from noe.mission import fly as fly_prepared
     from noe.sim.run_folder import RunFolder
 
     scenario = build_scenario(

@@ -27,12 +27,11 @@ One update, at state x with the reference r over the horizon:
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import enum
 import math
 import time
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 

@@ -36,7 +36,10 @@ from noe.errors import ConfigError
 from noe.guidance.reference import Output, ReferenceHorizon
 from noe.units import wrap_angle
 from noe.vehicle import N_CONTROL, N_STATE
-from noe.vehicle.kernels import X_D as _D, X_E as _E, X_N as _N, X_PSI as _PSI
+from noe.vehicle.kernels import X_D as _D
+from noe.vehicle.kernels import X_E as _E
+from noe.vehicle.kernels import X_N as _N
+from noe.vehicle.kernels import X_PSI as _PSI
 
 
 class MultistageMPC(StandardMPC):

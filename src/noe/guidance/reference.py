@@ -26,12 +26,11 @@ which the MPC's predicted outputs are compared with it.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import enum
 import inspect
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 

@@ -10,7 +10,13 @@
 """
 
 from noe.obstacles.avoidance import LATERAL_METHODS, AvoidanceConfig, ObstacleAvoidance, derived_lead_m
-from noe.obstacles.io import ImportReport, load_geojson, load_obstacle_file, obstacles_from_geojson, obstacles_from_tables
+from noe.obstacles.io import (
+    ImportReport,
+    load_geojson,
+    load_obstacle_file,
+    obstacles_from_geojson,
+    obstacles_from_tables,
+)
 from noe.obstacles.model import Cylinder, ObstacleSet, Wire, place, plan_distance
 from noe.obstacles.random import random_obstacles
 from noe.obstacles.sensing import DEFAULT_SENSOR_RANGE_M, RangeSensor, Sensor

@@ -111,9 +111,9 @@ import numpy as np
 
 from noe.control.constraints import QP_INF, OutputConstraints
 from noe.errors import ConfigError
-from noe.units import wrap_angle as wrap
 from noe.obstacles.model import Cylinder, ObstacleSet, Wire
 from noe.obstacles.sensing import DEFAULT_SENSOR_RANGE_M, RangeSensor
+from noe.units import wrap_angle as wrap
 
 LATERAL_METHODS = ("bounds", "waypoint")
 LINE_TOLERANCE_M = 0.5

@@ -12,9 +12,8 @@ replace :class:`RangeSensor` without touching the guidance::
 
 from __future__ import annotations
 
-from typing import Protocol
-
 import math
+from typing import Protocol
 
 import numpy as np
 

@@ -17,11 +17,10 @@ the goal (passed it outside the capture radius) or the time limit.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 

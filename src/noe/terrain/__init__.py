@@ -28,8 +28,15 @@ Typical use::
     h = terrain.elevation(n, e); dh_dn, dh_de = terrain.gradient(n, e)
 """
 
-from noe.terrain.dem import (EMBEDDED_DEMS, VOID_POLICIES, DemMosaic, demo_dem_path, embedded_dem_paths, npz_dataset,
-                             read_dem)
+from noe.terrain.dem import (
+                             EMBEDDED_DEMS,
+                             VOID_POLICIES,
+                             DemMosaic,
+                             demo_dem_path,
+                             embedded_dem_paths,
+                             npz_dataset,
+                             read_dem,
+)
 from noe.terrain.geodesy import LocalFrame
 from noe.terrain.local import LocalTerrain, load_terrain
 from noe.terrain.profile import TerrainProfile, terrain_profile

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from noe.errors import TerrainError
-from noe.validate import finite_number, positive_number
 from noe.terrain.surface import Bounds, TerrainSurface, check_bounds
+from noe.validate import finite_number, positive_number
 
 DEFAULT_BOUNDS: Bounds = (-100_000.0, 100_000.0, -100_000.0, 100_000.0)
 """(n_min, n_max, e_min, e_max) of synthetic surfaces unless given: a 200 km square about the origin, m."""

@@ -42,8 +42,26 @@ import math
 import numpy as np
 
 from noe.vehicle.params import (
-    N_CONTROL, NX, NXU, U_THP, U_THR, U_TMR, U_TTR, X_D, X_E, X_N, X_P, X_PHI, X_PSI, X_Q, X_R,
-    X_THETA, X_U, X_V, X_W, HelicopterParams,
+    N_CONTROL,
+    NX,
+    NXU,
+    U_THP,
+    U_THR,
+    U_TMR,
+    U_TTR,
+    X_D,
+    X_E,
+    X_N,
+    X_P,
+    X_PHI,
+    X_PSI,
+    X_Q,
+    X_R,
+    X_THETA,
+    X_U,
+    X_V,
+    X_W,
+    HelicopterParams,
 )
 
 ZERO_WIND = (0.0, 0.0, 0.0)

@@ -49,8 +49,26 @@ import numpy as np
 
 from noe.vehicle.dynamics import ZERO_WIND, _f_core, _jac_core
 from noe.vehicle.params import (
-    NU, NX, NXU, U_THP, U_THR, U_TMR, U_TTR, X_D, X_E, X_N, X_P, X_PHI, X_PSI, X_Q, X_R, X_THETA, X_U,
-    X_V, X_W, KernelParams,
+    NU,
+    NX,
+    NXU,
+    U_THP,
+    U_THR,
+    U_TMR,
+    U_TTR,
+    X_D,
+    X_E,
+    X_N,
+    X_P,
+    X_PHI,
+    X_PSI,
+    X_Q,
+    X_R,
+    X_THETA,
+    X_U,
+    X_V,
+    X_W,
+    KernelParams,
 )
 
 f = numba.njit(cache=True)(_f_core)

@@ -22,8 +22,8 @@ import numpy as np
 import scipy.optimize
 
 from noe.errors import ConfigError
-from noe.validate import finite_number
 from noe.units import wrap_angle
+from noe.validate import finite_number
 from noe.vehicle.dynamics import dynamics, jacobians
 from noe.vehicle.params import N_CONTROL, N_STATE, Control, HelicopterParams, State
 
