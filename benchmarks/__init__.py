@@ -1,1 +1,2 @@
-"""Benchmarks: run as modules (``python -m benchmarks.<name>``); figures are medians with a baseline from the same run."""
+"""Benchmarks: run as modules (``python -m benchmarks.<name>``); figures are medians with a baseline from the same
+run."""

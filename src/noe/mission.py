@@ -289,9 +289,11 @@ def build_obstacles(scenario: Scenario, terrain, frame, route: Route, mpc: MPCCo
             d = float(plan_distance(ob, *pt))
             if isinstance(ob, Cylinder):
                 if d < cfg.lateral_margin_m:
-                    raise ConfigError(f"{ob.kind} {ob.name} is at the {label} position ({d + ob.radius_m:.1f} m from it, "
-                                      f"radius {ob.radius_m:g} m + margin {cfg.lateral_margin_m:g} m): move it or the {label}")
-            elif label == "start" and d <= cfg.wire_zone_m and float(ob.plan_nearest(*pt)[1]) + cfg.wire_margin_m > start_h:
+                    raise ConfigError(f"{ob.kind} {ob.name} is at the {label} position "
+                                      f"({d + ob.radius_m:.1f} m from it, radius {ob.radius_m:g} m "
+                                      f"+ margin {cfg.lateral_margin_m:g} m): move it or the {label}")
+            elif (label == "start" and d <= cfg.wire_zone_m
+                  and float(ob.plan_nearest(*pt)[1]) + cfg.wire_margin_m > start_h):
                 raise ConfigError(f"{ob.kind} {ob.name} is at the start position ({d:.1f} m from it, above the start "
                                   f"altitude): move it or the start")
     av = ObstacleAvoidance(ObstacleSet(world), terrain, route.goal_ne, route.speed_mps, route.agl_m,

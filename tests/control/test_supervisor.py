@@ -247,7 +247,7 @@ def test_supervisor_relinearises_then_backs_up_then_resumes():
     x = bad_state("level")
     min_updates = round(BACKUP_MIN_S / (inner.update_steps * inner.dt))  # 6
     marks, plans = [], []
-    for update in range(4 + min_updates + 1):
+    for _update in range(4 + min_updates + 1):
         plan, info = sup.step(x, None)
         assert plan is not None and plan.shape == (10, 4) and info.status.ok
         marks.append(info.intervention)

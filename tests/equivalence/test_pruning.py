@@ -21,8 +21,8 @@ TIGHT = dict(primal_tol=1e-10)
 def _controller(prepared, form, **options):
     _, u_trim = initial_state(prepared.terrain, prepared.route, prepared.params)
     cls = StandardMPC if form == "standard" else BasisMPC
-    return cls(prepared.params, prepared.terrain, u_trim, prepared.mpc, solver=RecordingSolver(make_solver("daqp", **TIGHT)),
-               **options)
+    return cls(prepared.params, prepared.terrain, u_trim, prepared.mpc,
+               solver=RecordingSolver(make_solver("daqp", **TIGHT)), **options)
 
 
 def _replay(ctrl, inputs):
@@ -49,7 +49,8 @@ def test_pruning_never_changes_the_solution(case, cases):
     # Not vacuous: some rows were pruned.
     lowers = [p[3] for p in pruned.solver.problems]
     full_lowers = [p[3] for p in full.solver.problems]
-    assert sum(int(np.sum(lo <= -QP_INF / 2)) for lo in lowers) > sum(int(np.sum(lo <= -QP_INF / 2)) for lo in full_lowers)
+    assert (sum(int(np.sum(lo <= -QP_INF / 2)) for lo in lowers)
+            > sum(int(np.sum(lo <= -QP_INF / 2)) for lo in full_lowers))
 
 
 @pytest.mark.parametrize("case", ["basis_defaults", "standard"])
@@ -75,8 +76,8 @@ def test_shifted_warm_start_gives_the_cold_solution(form, cases):
     shifted = _controller(prepared, form, shift_warm_start=True)
     _, u_trim = initial_state(prepared.terrain, prepared.route, prepared.params)
     cls = StandardMPC if form == "standard" else BasisMPC
-    cold = cls(prepared.params, prepared.terrain, u_trim, prepared.mpc, solver=make_solver("daqp", warm_start=False, **TIGHT),
-               shift_warm_start=False)
+    cold = cls(prepared.params, prepared.terrain, u_trim, prepared.mpc,
+               solver=make_solver("daqp", warm_start=False, **TIGHT), shift_warm_start=False)
     span = prepared.params.u_max - prepared.params.u_min
     np.testing.assert_allclose(_replay(shifted, inputs) / span, _replay(cold, inputs) / span, rtol=0, atol=ATOL)
     assert any(p[6] is not None and np.any(p[6]) for p in shifted.solver.problems), "no working set was shifted"

@@ -90,7 +90,8 @@ def test_swapped_coordinates_are_detected(frame, terrain):
 
 def test_features_outside_the_terrain_error_drop_or_clip(frame, terrain):
     far = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"name": "far mast"}, "geometry": {"type": "Point", "coordinates": [-121.49, 46.17]}},
+        {"type": "Feature", "properties": {"name": "far mast"},
+         "geometry": {"type": "Point", "coordinates": [-121.49, 46.17]}},
         {"type": "Feature", "properties": {}, "geometry": {"type": "Point", "coordinates": [-121.49, 46.15]}},
     ]}
     with pytest.raises(ConfigError, match="far mast.*outside the terrain.*widen"):

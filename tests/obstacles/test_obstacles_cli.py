@@ -30,8 +30,8 @@ def line(coords, **props):
 
 
 def test_a_short_flight_with_a_random_field_writes_obstacle_keys(tmp_path, fly_cli):
-    result, out = fly_cli("--start", "36.2894,-84.2291", "--goal", "36.2930,-84.2265", "--random-obstacles", "3", "--seed", "1",
-                      "--corridor-m", "100", "--avoid", "waypoint")
+    result, out = fly_cli("--start", "36.2894,-84.2291", "--goal", "36.2930,-84.2265",
+                      "--random-obstacles", "3", "--seed", "1", "--corridor-m", "100", "--avoid", "waypoint")
     assert result.exit_code in (0, 1), result.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["obstacle_count"] == 3 and summary["min_obstacle_clearance_m"] is not None

@@ -163,7 +163,8 @@ class CasadiRTI(_PeerBase):
         dU = U - ca.DM(self.u_trim)
         J = ca.sum2(ca.sum1(ca.DM(self.q) * E**2)) + ca.sum2(ca.sum1(ca.DM(self.r) * dU**2))
         # h_k − (ground + ∇T·(δn, δe) + margin) ≥ 0
-        floor = -X[State.D, 1:] - (Fl[0, :] + Fl[1, :] * (X[State.N, 1:] - Fl[3, :]) + Fl[2, :] * (X[State.E, 1:] - Fl[4, :]))
+        floor = -X[State.D, 1:] - (Fl[0, :] + Fl[1, :] * (X[State.N, 1:] - Fl[3, :])
+                                   + Fl[2, :] * (X[State.E, 1:] - Fl[4, :]))
         g.append(ca.reshape(floor, -1, 1))
         w = ca.vertcat(ca.reshape(X, -1, 1), ca.reshape(U, -1, 1))
         nlp = {"x": w, "f": J, "g": ca.vertcat(*g), "p": P}
@@ -229,7 +230,8 @@ class DoMPCPeer(_PeerBase):
         y = ca.vertcat(xs[State.N], xs[State.E], -xs[State.D], xs[State.PSI])
         e = y - ref
         model.set_expression("stage_cost", ca.sum1(ca.DM(self.q) * e**2))
-        model.set_expression("floor_gap", fl[0] + fl[1] * (xs[State.N] - fl[3]) + fl[2] * (xs[State.E] - fl[4]) + xs[State.D])
+        model.set_expression("floor_gap",
+                             fl[0] + fl[1] * (xs[State.N] - fl[3]) + fl[2] * (xs[State.E] - fl[4]) + xs[State.D])
         model.setup()
         mpc = do_mpc.controller.MPC(model)
         mpc.settings.n_horizon = N

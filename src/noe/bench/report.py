@@ -17,7 +17,8 @@ def report(fig: dict) -> str:
     la = fig["load_average_1min"]
     lines = [f"noe bench — {fig['scenario']}", f"machine: {fig['machine']}; load average {la['before']} → {la['after']}"
              + (" (quick smoke run: too few samples to quote)" if fig["quick"] else ""),
-             "", f"{'per MPC update (ms)':44s}{'median':>10s}{'p95':>10s}{'max':>10s}{'thesis':>10s}{'thesis/ours':>13s}"]
+             "", f"{'per MPC update (ms)':44s}{'median':>10s}{'p95':>10s}{'max':>10s}"
+                 f"{'thesis':>10s}{'thesis/ours':>13s}"]
     for label, key, thesis, ratio in (
         ("basis-function MPC iteration", "basis_mpc_iteration_ms", fig["thesis_basis_mpc_ms"], "basis_iteration"),
         ("basis-function MPC QP", "basis_mpc_qp_ms", fig["thesis_basis_mpc_ms"], "basis_qp"),
@@ -63,7 +64,8 @@ def report(fig: dict) -> str:
                          + (f"; ours is {r:.0f}x faster" if r else ""))
     ours = next((p for p in fig["peers"].values() if "ours_agl_error_mean_abs_m" in p), None)
     if ours:
-        lines.append(f"  ours (basis-function MPC) over the same flight: iteration {_st(ours['ours_iteration_ms'])} ms; "
+        lines.append(f"  ours (basis-function MPC) over the same flight: "
+                     f"iteration {_st(ours['ours_iteration_ms'])} ms; "
                      f"mean |AGL error| {ours['ours_agl_error_mean_abs_m']:.4f} m")
     return "\n".join(lines)
 
@@ -90,7 +92,8 @@ def markdown(fig: dict) -> str:
          "standard_condensed_qp"),
     ):
         st, r = fig[key], fig["thesis_over_ours"][ratio]
-        rows.append([label, _ms(st["median"]), _ms(st["p95"]), _ms(st["max"]), f"{thesis:.1f}", f"{r:.0f}×" if r else "–"])
+        rows.append([label, _ms(st["median"]), _ms(st["p95"]), _ms(st["max"]), f"{thesis:.1f}",
+                     f"{r:.0f}×" if r else "–"])
     out = [f"Measured by `noe bench` on {fig['machine']} (load average {load}; "
            "the machine was shared, so medians matter more than maxima).", "",
            md_table(["per MPC update", "median ms", "p95 ms", "max ms", "thesis ms", "thesis / ours"], rows,

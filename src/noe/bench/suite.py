@@ -41,7 +41,8 @@ def run(scenario: Path = DEFAULT_SCENARIO, quick: bool = False, seconds: float |
     say("reference (pure-Python) prediction")
     ref_s = min(seconds, 2.0 if quick else 20.0)
     basis_ref = fly(prepared, "basis", prediction="reference", seconds=ref_s)
-    standard_ref = fly(prepared, "standard", prediction="reference", seconds=min(standard_seconds, 0.5 if quick else 5.0))
+    standard_ref = fly(prepared, "standard", prediction="reference",
+                       seconds=min(standard_seconds, 0.5 if quick else 5.0))
 
     solvers = {}
     for form, flight in (("basis", basis), ("standard", standard)):

@@ -64,7 +64,8 @@ class OutputConstraints:
     def qp_rows(self, Y0: np.ndarray, S: np.ndarray, n_steps: int):
         """(A, lower, upper) of these rows in α, given Y₀ (N_P, 4) and S (N_P, 4, n_α)."""
         if np.any((self.step < 1) | (self.step > n_steps)):
-            raise ConfigError(f"output constraint steps must lie in 1 … {n_steps}, got {self.step.min()} … {self.step.max()}")
+            raise ConfigError(f"output constraint steps must lie in 1 … {n_steps}, "
+                              f"got {self.step.min()} … {self.step.max()}")
         k = self.step - 1
         A = np.einsum("mi,min->mn", self.coeffs, S[k])
         offset = np.einsum("mi,mi->m", self.coeffs, Y0[k])

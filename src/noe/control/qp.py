@@ -105,7 +105,8 @@ class DaqpSolver(QPSolver):
         if not fresh and warm is not None:
             # Proposed working set, e.g. the previous one shifted by N_U steps.
             w = np.asarray(warm)
-            args["sense"] = np.where(w != 0, self._ACTIVE, 0).astype(np.int32) | np.where(w < 0, self._LOWER, 0).astype(np.int32)
+            args["sense"] = (np.where(w != 0, self._ACTIVE, 0).astype(np.int32)
+                             | np.where(w < 0, self._LOWER, 0).astype(np.int32))
         self._buffers = args
         flag, z, exitflag, info = self._run(args, fresh)
         if "sense" in args and self._STATUS.get(exitflag, QPStatus.FAILED) is not QPStatus.OPTIMAL:

@@ -178,7 +178,8 @@ class _Locator:
                     f"{where}: position {list(pos[:2])} looks like [lat, lon] — GeoJSON (RFC 7946) wants "
                     f"[lon, lat]; swap the coordinates in the file")
             if not (-90.0 <= lat <= 90.0):
-                raise ConfigError(f"{where}: latitude {lat} is out of range (is the file [lat, lon]? GeoJSON wants [lon, lat])")
+                raise ConfigError(f"{where}: latitude {lat} is out of range "
+                                  f"(is the file [lat, lon]? GeoJSON wants [lon, lat])")
         n, e = self.frame.to_local(lat, lon)
         return float(n), float(e)
 

@@ -93,7 +93,8 @@ class Wire:
         pts = np.asarray(self.points_ne, dtype=float)
         label = f"{self.kind} {self.name}".strip()
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
-            raise ConfigError(f"{label} needs at least 2 support points (n, e), got {len(pts) if pts.ndim == 2 else pts.shape}")
+            raise ConfigError(f"{label} needs at least 2 support points (n, e), "
+                              f"got {len(pts) if pts.ndim == 2 else pts.shape}")
         if not np.all(np.isfinite(pts)):
             raise ConfigError(f"{label} support positions must be finite")
         if len(self.heights_m) != len(pts):
@@ -104,7 +105,8 @@ class Wire:
         if np.any(np.hypot(*np.diff(pts, axis=0).T) < 1e-6):
             raise ConfigError(f"{label} has two consecutive supports at the same place")
         if self.sag_m >= min(self.heights_m):
-            raise ConfigError(f"{label} sag_m ({self.sag_m} m) must be below the lowest support height ({min(self.heights_m)} m)")
+            raise ConfigError(f"{label} sag_m ({self.sag_m} m) must be below the lowest support height "
+                              f"({min(self.heights_m)} m)")
 
     @property
     def points(self) -> np.ndarray:
@@ -194,7 +196,8 @@ def place(obstacles, terrain) -> list:
     for ob in obstacles:
         if isinstance(ob, Cylinder):
             if not bool(np.all(terrain.contains(ob.n, ob.e))):
-                raise ConfigError(f"{ob.kind} {ob.name} at ({ob.n:.1f} N, {ob.e:.1f} E m) lies outside the terrain {terrain.bounds}")
+                raise ConfigError(f"{ob.kind} {ob.name} at ({ob.n:.1f} N, {ob.e:.1f} E m) "
+                                  f"lies outside the terrain {terrain.bounds}")
             out.append(replace(ob, base_m=float(terrain.elevation(ob.n, ob.e))))
         else:
             pts = ob.points

@@ -56,7 +56,8 @@ def random_obstacles(terrain, start_ne, goal_ne, count: int, rng: np.random.Gene
                 d = r * math.cos(ang) + u * math.sin(ang)
                 c = a + s * u
                 pts = (tuple(c - half * d), tuple(c + half * d))
-                if not bool(np.all(terrain.contains(np.array([pts[0][0], pts[1][0]]), np.array([pts[0][1], pts[1][1]])))):
+                if not bool(np.all(terrain.contains(np.array([pts[0][0], pts[1][0]]),
+                                                    np.array([pts[0][1], pts[1][1]])))):
                     continue
                 hs = tuple(float(v) for v in rng.uniform(10.0, 20.0, 2))
                 out.append(Wire(pts, hs, sag_m=float(rng.uniform(0.0, 2.0)), kind="wire", name=f"wire {i}"))
@@ -70,7 +71,8 @@ def random_obstacles(terrain, start_ne, goal_ne, count: int, rng: np.random.Gene
                 continue
             if not bool(terrain.contains(c[0], c[1])):
                 continue
-            tree = Cylinder(float(c[0]), float(c[1]), rad, float(rng.uniform(10.0, 25.0)), kind="tree", name=f"tree {i}")
+            tree = Cylinder(float(c[0]), float(c[1]), rad, float(rng.uniform(10.0, 25.0)),
+                            kind="tree", name=f"tree {i}")
             trees.append(tree)
             out.append(tree)
             break

@@ -426,7 +426,8 @@ def summary_figure(result: RunResult, terrain: TerrainLike | None = None, agl_re
     ax_err.plot(result.t, err[:, OUT["h"]], color=COLOR["flown"], label="h − h_ref")
     agl_ref = _agl_reference(result, agl_ref_m)
     if agl_ref is not None:
-        ax_err.plot(result.t, result.agl - agl_ref, color=COLOR["floor"], ls="--", label=f"AGL error (ref {agl_ref:g} m)")
+        ax_err.plot(result.t, result.agl - agl_ref, color=COLOR["floor"], ls="--",
+                    label=f"AGL error (ref {agl_ref:g} m)")
     else:
         ax_err.text(0.99, 0.02, "AGL reference not recorded: no AGL error", transform=ax_err.transAxes,
                     ha="right", va="bottom", fontsize="small", color=COLOR["bad"])
@@ -443,7 +444,8 @@ def summary_figure(result: RunResult, terrain: TerrainLike | None = None, agl_re
 def save_flight_figures(result: RunResult, out_dir: str | os.PathLike, terrain: TerrainLike | None = None, *,
                         params: HelicopterParams | None = None, agl_ref_m: float | None = None,
                         summary: bool = False, dpi: int = DPI) -> list[Path]:
-    """Write the figures of ``FIGURE_FILES`` (and ``summary.png`` if ``summary``) into ``out_dir``; return their paths."""
+    """Write the figures of ``FIGURE_FILES`` (and ``summary.png`` if ``summary``) into ``out_dir``; return their
+    paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     pages: list[tuple[str, Figure]] = []

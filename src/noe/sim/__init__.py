@@ -5,4 +5,5 @@ from noe.sim.plant import HelicopterPlant
 from noe.sim.result import RunResult
 from noe.sim.status import RunStatus
 
-__all__ = ["Route", "default_time_limit", "initial_state", "run_closed_loop", "HelicopterPlant", "RunResult", "RunStatus"]
+__all__ = ["Route", "default_time_limit", "initial_state", "run_closed_loop", "HelicopterPlant", "RunResult",
+           "RunStatus"]

@@ -142,7 +142,7 @@ def qp_times(counts, families=("box", "tent", "laguerre"), repeats=3):
             ts.append(info.qp_time_s * 1e3)
         return float(np.median(ts))
 
-    out = {fam: [timed(lambda: BasisMPC(params, terrain, u, replace(cfg, basis=BasisSpec(fam, n))))
+    out = {fam: [timed(lambda fam=fam, n=n: BasisMPC(params, terrain, u, replace(cfg, basis=BasisSpec(fam, n))))
                  for n in counts] for fam in families}
     out["standard"] = timed(lambda: StandardMPC(params, terrain, u, cfg))
     return out
@@ -289,7 +289,8 @@ def _adams_route(quick):
     length = 30.0 if quick else 1000.0
     L = math.hypot(n1 - n0, e1 - e0)
     goal = (n0 + (n1 - n0) * length / L, e0 + (e1 - e0) * length / L)
-    terrain = {"kind": "adams", "n": [min(n0, goal[0]) - 800.0, max(n0, goal[0]) + 800.0], "e": [e0 - 600.0, e0 + 600.0]}
+    terrain = {"kind": "adams", "n": [min(n0, goal[0]) - 800.0, max(n0, goal[0]) + 800.0],
+               "e": [e0 - 600.0, e0 + 600.0]}
     return (n0, e0), goal, terrain
 
 

@@ -175,7 +175,8 @@ def run(out_dir: Path, workers: int, quick: bool = False) -> Path:
         r = by_key[j["key"]]
         n = np.asarray(r["n"])
         sel = (n > WIRE_N_M - 200) & (n < WIRE_N_M + 150)
-        a.plot(n[sel] - WIRE_N_M, np.asarray(r["h"])[sel] - np.asarray(r["terrain"])[sel], label=f"{j['speed_kts']} kts")
+        a.plot(n[sel] - WIRE_N_M, np.asarray(r["h"])[sel] - np.asarray(r["terrain"])[sel],
+               label=f"{j['speed_kts']} kts")
         rows.append([j["speed_kts"], r["status"], _fmt(r["min_wire_clearance_m"], 2), _fmt(r["min_clearance_m"], 2)])
     a.axvline(0.0, color="k", lw=0.8)
     a.set_xlabel("distance past the wire (m)")
@@ -201,7 +202,8 @@ def run(out_dir: Path, workers: int, quick: bool = False) -> Path:
             sel = (n > TREE_N_M - 200) & (n < TREE_N_M + 200)
             a.plot(e[sel], n[sel] - TREE_N_M, label=f"{j['speed_kts']} kts")
             rows.append([m, j["speed_kts"], r["status"], _fmt(r["min_cylinder_clearance_m"], 2),
-                         _fmt(r["horizontal_m"] - by_key.get(f"base-A-{j['speed_kts']}", {}).get("horizontal_m", math.nan), 1)
+                         _fmt(r["horizontal_m"]
+                              - by_key.get(f"base-A-{j['speed_kts']}", {}).get("horizontal_m", math.nan), 1)
                          if f"base-A-{j['speed_kts']}" in by_key else "–"])
         t = np.linspace(0, 2 * np.pi, 60)
         a.plot(2.0 + 4.0 * np.cos(t), 4.0 * np.sin(t), "k")
@@ -212,11 +214,13 @@ def run(out_dir: Path, workers: int, quick: bool = False) -> Path:
     ax[0, 0].set_ylabel("along the leg, past the tree (m)")
     ax[0, 0].legend(fontsize=7)
     md += ["## Go-around (Figs. 6-6, 6-8)", "", f"![go-around]({common.save(fig, out_dir / 'obstacles_tree.png')})", "",
-           common.md_table(["method", "speed (kts)", "status", "min tree clearance (m)", "extra distance (m)"], rows), "",
+           common.md_table(["method", "speed (kts)", "status", "min tree clearance (m)", "extra distance (m)"],
+                           rows), "",
            "Tree radius 4 m, margin 5 m (dotted circle).  Thesis: both methods avoided all trees at the tested "
            "speeds without violating the margins.", ""]
     common.write_csv(out_dir / "obstacles_tree.csv", ["method", "speed_kts", "status", "min_cylinder_clearance_m"],
-                     [[j["method"], j["speed_kts"], by_key[j["key"]]["status"], by_key[j["key"]]["min_cylinder_clearance_m"]]
+                     [[j["method"], j["speed_kts"], by_key[j["key"]]["status"],
+                       by_key[j["key"]]["min_cylinder_clearance_m"]]
                       for j in groups["tree"]])
 
     # -- lead distance ---------------------------------------------------------------------
@@ -257,7 +261,8 @@ def run(out_dir: Path, workers: int, quick: bool = False) -> Path:
            "", f"Derived lead: {sum(r[3] == 'ok' for r in rows)} of {len(rows)} speeds got over the wire with "
            "the margin kept.  Where the derived lead exceeds the 150 m sensor range (above ~33 kts) its ramp "
            "starts at first sighting, i.e. part of it is cut off.", ""]
-    common.write_csv(out_dir / "obstacles_lead.csv", ["speed_kts", "lead_m", "status", "min_wire_clearance_m"], csv_rows)
+    common.write_csv(out_dir / "obstacles_lead.csv", ["speed_kts", "lead_m", "status", "min_wire_clearance_m"],
+                     csv_rows)
 
     # -- campaign --------------------------------------------------------------------------
     rows, csv_rows = [], []
@@ -301,7 +306,8 @@ def run(out_dir: Path, workers: int, quick: bool = False) -> Path:
                             "max extra distance (m)", "median extra time (s)"], rows), ""]
     fails = [r for r in csv_rows if r[4] != "reached_goal"]
     if fails:
-        md += ["Runs that did not reach the goal:", ""] + [f"- {r[0]} {r[1]} kts seed {r[2]}: {r[4]} — {r[12]}" for r in fails] + [""]
+        md += (["Runs that did not reach the goal:", ""]
+               + [f"- {r[0]} {r[1]} kts seed {r[2]}: {r[4]} — {r[12]}" for r in fails] + [""])
     path = out_dir / "obstacles.md"
     path.write_text("\n".join(md))
     return path

@@ -386,7 +386,8 @@ def steepest_lines(count: int = 3, length_m: float = RAINIER_LINE_M, radius_m: f
     cand.sort(reverse=True)
 
     def mid(c):
-        return (c[1] + 0.5 * length_m * math.cos(math.radians(c[3])), c[2] + 0.5 * length_m * math.sin(math.radians(c[3])))
+        return (c[1] + 0.5 * length_m * math.cos(math.radians(c[3])),
+                c[2] + 0.5 * length_m * math.sin(math.radians(c[3])))
 
     chosen = []
     for c in cand:
@@ -452,7 +453,8 @@ def mpc_overrides(cfg, overrides: dict):
 
 
 def make_plant(mismatch: dict, params, dt: float, u_trim, route_heading_rad: float):
-    """None (the loop's own plant) without mismatch, else a TruthPlant; a crosswind blows from the right of the route."""
+    """None (the loop's own plant) without mismatch, else a TruthPlant; a crosswind blows from the right of the
+    route."""
     if not mismatch:
         return None
     from noe.world import TruthPlant
@@ -539,7 +541,7 @@ def fly_spec(spec: dict, variant: dict) -> dict:
         return {**_fail_row("setup_error", str(exc)), "wall_s": time.perf_counter() - wall}
 
     results, x0, plant, t_offset = [], None, None, 0.0
-    for k, (terrain, route, frame, reference, obstacles, cfg, limit) in enumerate(legs):
+    for _k, (terrain, route, frame, reference, obstacles, cfg, limit) in enumerate(legs):
         x_start, u_trim = initial_state(terrain, route, params)
         if x0 is None:
             x0 = x_start.copy()
@@ -691,7 +693,8 @@ def per_flight_table(rows: list[dict], variants: list[str], specs: list[dict], e
 
 
 APPENDIX_COLS = (("end s", "end_time_s", "{:.1f}"), ("min clr m", "min_clearance_m", "{:.2f}"),
-                 ("min obst m", "min_obstacle_clearance_m", "{:.2f}"), ("mean|AGL| m", "agl_error_mean_abs_m", "{:.3f}"),
+                 ("min obst m", "min_obstacle_clearance_m", "{:.2f}"),
+                 ("mean|AGL| m", "agl_error_mean_abs_m", "{:.3f}"),
                  ("max|AGL| m", "agl_error_max_abs_m", "{:.2f}"), ("mean|xt| m", "cross_track_mean_abs_m", "{:.2f}"),
                  ("iter ms", "mpc_iteration_ms_median", "{:.1f}"), ("QP it", "qp_iterations_median", "{:.0f}"))
 
@@ -732,7 +735,8 @@ def class_section(cls: str, rows: list[dict], specs: list[dict], variants: list[
     if cls == "turns":
         for tag, label in (("flat", "flat terrain, 800 m east"), ("adams", "Mt. Adams, mt_adams.toml (3.6 km south)")):
             if any(n.startswith(f"turn_{tag}_") for n in names):
-                md += [f"Outcome and end time, {label} ({' / '.join(variants)}):", "", turn_matrix(rows, variants, tag), ""]
+                md += [f"Outcome and end time, {label} ({' / '.join(variants)}):", "",
+                       turn_matrix(rows, variants, tag), ""]
     elif cls == "mismatch":
         md += [f"Targets: mean |cross-track| ≤ {XT_TARGET_M:g} m, mean |AGL error| ≤ {AGL_TARGET_M:g} m "
                "(over the whole flight, start transient included).", "",
@@ -749,7 +753,8 @@ def class_section(cls: str, rows: list[dict], specs: list[dict], variants: list[
         fails = [s for s in specs if any(not r["reached"] for r in rows if r["name"] == s["name"])]
         if fails:
             md += ["Flights that did not reach the goal with at least one variant:", "",
-                   per_flight_table(rows, variants, fails, extra=(("min obst m", "min_obstacle_clearance_m", "{:.2f}"),)),
+                   per_flight_table(rows, variants, fails,
+                                    extra=(("min obst m", "min_obstacle_clearance_m", "{:.2f}"),)),
                    ""]
     return md
 
@@ -785,14 +790,17 @@ def search_notes(quick: bool) -> list[str]:
         return md
     found_p = steep_post_pairs(STEEP_MIN_DEG)
     found_l = steepest_lines()
-    rows = [[f"{p['slope_deg']:.1f}", f"{p['distance_m']:.0f}", f"({p['low'][0]:.4f}, {p['low'][1]:.4f}) {p['low'][2]:.0f} m",
+    rows = [[f"{p['slope_deg']:.1f}", f"{p['distance_m']:.0f}",
+             f"({p['low'][0]:.4f}, {p['low'][1]:.4f}) {p['low'][2]:.0f} m",
              f"({p['high'][0]:.4f}, {p['high'][1]:.4f}) {p['high'][2]:.0f} m"] for p in found_p]
-    md += ["Post pairs found now:", "", common.md_table(["slope °", "distance m", "lower post", "upper post"], rows), ""]
+    md += ["Post pairs found now:", "", common.md_table(["slope °", "distance m", "lower post", "upper post"], rows),
+           ""]
     rows = [[f"{d['slope_deg']:.1f}", f"{d['max_slope_deg']:.1f}", f"{d['climb_m']:.0f}", f"{d['heading_deg']:.0f}",
              f"({d['low'][0]:.5f}, {d['low'][1]:.5f})", f"({d['high'][0]:.5f}, {d['high'][1]:.5f})"] for d in found_l]
     md += ["Rainier lines found now:", "", common.md_table(["mean slope °", "steepest 25 m step °", "climb m",
                                                              "heading up °", "lower end", "upper end"], rows), ""]
-    same_p = [(round(p["slope_deg"], 1), tuple(round(c, 4) for c in p["low"][:2]), tuple(round(c, 4) for c in p["high"][:2]))
+    same_p = [(round(p["slope_deg"], 1), tuple(round(c, 4) for c in p["low"][:2]),
+               tuple(round(c, 4) for c in p["high"][:2]))
               for p in found_p] == [(s, tuple(round(c, 4) for c in lo[:2]), tuple(round(c, 4) for c in hi[:2]))
                                     for s, lo, hi in STEEP_POSTS]
     same_l = [(round(d["slope_deg"], 1), tuple(d["low"]), tuple(d["high"])) for d in found_l] == \
@@ -815,7 +823,8 @@ def report(rows: list[dict], specs: list[dict], variants: dict, classes, quick: 
            baseline: list[dict] | None = None) -> str:
     names = list(variants)
     if baseline:
-        names = sorted({r["variant"] for r in baseline}, key=lambda v: [r["variant"] for r in baseline].index(v)) + names
+        names = sorted({r["variant"] for r in baseline},
+                       key=lambda v: [r["variant"] for r in baseline].index(v)) + names
         rows = baseline + rows
     classes = [c for c in classes if any(s["class"] == c for s in specs)]
     md = [f"# {TITLE}", "",

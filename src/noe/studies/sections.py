@@ -179,7 +179,8 @@ def _sections_part(out_dir, workers, quick, secs, figs) -> list[str]:
           f"Scan of N–S and S–N lines (start on a {SCAN_STEP_M * (4 if quick else 1):.0f} m lattice within "
           f"{SCAN_RADIUS_M / 1000:.0f} km of the summit post), each scored by the RMS difference between its terrain "
           "flight-path angle (every 50 m, from the exact gradient of a 100 m bicubic resampling of "
-          "the DTED0 posts; the flights use the 25 m one) and a target profile written from the thesis' description.", ""]
+          "the DTED0 posts; the flights use the 25 m one) and a target profile written from the thesis' "
+          "description.", ""]
     rows = []
     for k, s in secs.items():
         fpa = np.asarray(s["fpa_deg"])
@@ -302,7 +303,8 @@ def _ramp_grid(out_dir, workers, quick, entry, text, form: str = "thesis") -> li
     grid = np.zeros((len(speeds), len(slopes)))
     rows = []
     for job, r in zip(jobs, res):
-        i, j = speeds.index(int(job["key"].split("_v")[1].split("_")[0])), slopes.index(int(job["terrain"]["slope_deg"]))
+        i = speeds.index(int(job["key"].split("_v")[1].split("_")[0]))
+        j = slopes.index(int(job["terrain"]["slope_deg"]))
         grid[i, j] = 1.0 if r["ok"] else (-0.5 if r["status"] == "no_trim" else r["fraction"] * 0.9)
         rows.append([entry, speeds[i], slopes[j], r["status"], r.get("fraction", 0.0),
                      r.get("agl_error_max_abs_m", math.nan)])
@@ -327,7 +329,8 @@ def _ramp_grid(out_dir, workers, quick, entry, text, form: str = "thesis") -> li
     for i, v in enumerate(speeds):
         ok = [s for s, g in zip(slopes, grid[i]) if g == 1]
         env_rows.append([f"{v} kts", min(ok) if ok else math.nan, max(ok) if ok else math.nan])
-    md = [f"**Start {text}{'' if form == 'thesis' else ', noe defaults'}.**", "", f"![ramp envelope, {tag}]({name})", "",
+    md = [f"**Start {text}{'' if form == 'thesis' else ', noe defaults'}.**", "",
+          f"![ramp envelope, {tag}]({name})", "",
           common.md_table(["speed", "steepest descent flown °", "steepest climb flown °"], env_rows), ""]
     if entry == "level":
         cmp_rows = []

@@ -496,7 +496,8 @@ def npz_dataset(path):
         except (TypeError, ValueError) as exc:
             raise TerrainError(f"{path}: bad value in .npz grid ({exc}); bounds and sizes must be scalars") from None
     if z.ndim != 2 or min(z.shape) < 2 or z.dtype.kind not in "iuf":
-        raise TerrainError(f"{path}: 'elevation' must be a numeric 2-D array of at least 2 × 2, got {z.dtype} {z.shape}")
+        raise TerrainError(f"{path}: 'elevation' must be a numeric 2-D array of at least 2 × 2, "
+                           f"got {z.dtype} {z.shape}")
     if not all(math.isfinite(v) for v in (*edges.values(), *sizes.values())):
         raise TerrainError(f"{path}: bounds and cell sizes must be finite, got {edges | sizes}")
     rows, cols = z.shape

@@ -60,7 +60,8 @@ class LocalFrame:
         lat = np.asarray(lat_deg, dtype=float)
         lon = np.asarray(lon_deg, dtype=float)
         if not np.all(np.abs(lat) <= 90.0):
-            raise TerrainError(f"latitudes must be finite and within ±90°, got {lat[~(np.abs(lat) <= 90.0)].ravel()[:3]}")
+            raise TerrainError(f"latitudes must be finite and within ±90°, "
+                               f"got {lat[~(np.abs(lat) <= 90.0)].ravel()[:3]}")
         if not np.all(np.isfinite(lon)):
             raise TerrainError("longitudes must be finite")
         e, n = self._fwd.transform(lon, lat)

@@ -57,7 +57,8 @@ class LocalTerrain(TerrainSurface):
         self.voids_in_region = int(voids_in_region)  # DEM void posts (filled) under the grid
         self.posts_in_region = int(posts_in_region)  # DEM posts under the grid, voids included
         self.post_spacing_m = post_spacing_m  # finest DEM post spacing (m), None for node values given directly
-        self._bounds = (float(self.n_nodes[0]), float(self.n_nodes[-1]), float(self.e_nodes[0]), float(self.e_nodes[-1]))
+        self._bounds = (float(self.n_nodes[0]), float(self.n_nodes[-1]),
+                        float(self.e_nodes[0]), float(self.e_nodes[-1]))
 
     def __repr__(self) -> str:
         n0, n1, e0, e1 = self._bounds

@@ -113,7 +113,8 @@ class SineHills(_Analytic):
                     w = Wave(*w)
                 except TypeError:
                     raise TerrainError(
-                        f"waves[{k}] must be a Wave or (amplitude_m, wavelength_m[, heading_rad[, phase_rad]]), got {w!r}"
+                        f"waves[{k}] must be a Wave or (amplitude_m, wavelength_m[, heading_rad[, phase_rad]]), "
+                        f"got {w!r}"
                     ) from None
             parsed.append(Wave(_finite(w.amplitude_m, f"waves[{k}].amplitude_m"),
                                _positive(w.wavelength_m, f"waves[{k}].wavelength_m"),
