@@ -8,16 +8,10 @@ absent.  Bad, truncated and synthetic files are made in ``tmp_path`` (writers in
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
-
-REPO = Path(__file__).resolve().parents[2]
-
-
-def data_dir() -> Path:
-    return Path(os.environ.get("NOE_DATA_DIR", REPO.parent / "shared" / "data"))
+from terrain_files import data_dir
 
 
 def _need(rel: str) -> Path:

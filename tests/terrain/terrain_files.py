@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +10,11 @@ import rasterio
 import rasterio.shutil
 from affine import Affine
 from rasterio.io import MemoryFile
+
+
+def data_dir() -> Path:
+    """The shared real elevation data: $NOE_DATA_DIR, else ../shared/data beside the repository."""
+    return Path(os.environ.get("NOE_DATA_DIR", Path(__file__).resolve().parents[3] / "shared" / "data"))
 
 
 def write_geotiff(path, values, crs, transform, nodata=None, dtype="float64") -> Path:

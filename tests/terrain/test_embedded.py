@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import data_dir
+from terrain_files import data_dir
 
 from noe.errors import TerrainError
 from noe.terrain import embedded_dem_paths, read_dem

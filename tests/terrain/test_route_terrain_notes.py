@@ -2,21 +2,18 @@
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from affine import Affine
-from terrain_files import write_geotiff
+from terrain_files import data_dir, write_geotiff
 
 from noe.control.basis import BasisSpec
 from noe.mission import estimate, prepare_flight
 from noe.scenario import scenario_from_dict
 
-DATA = Path(os.environ.get("NOE_DATA_DIR", Path(__file__).resolve().parents[3] / "shared" / "data"))
-SAO_TOME = DATA / "dted1_saotome" / "n00_e006_3arc_v2.dt1"
+SAO_TOME = data_dir() / "dted1_saotome" / "n00_e006_3arc_v2.dt1"
 
 
 def _utm_hills(path, post_m=10.0, size=400):
