@@ -33,7 +33,8 @@ def test_non_default_settings_reach_the_controller_and_the_record():
            "mpc": {"horizon_s": 8.0, "update_period_s": 0.25, "basis": "tent", "n_basis": 7, "solver": "osqp",
                    "cost_form": "absolute", "floor_form": "reference", "floor_margin_m": 1.5, "tfta": 3.0,
                    "r_weights": [0.2, 0.02, 0.03, 0.4], "state_constraints": "soft", "slack_weight": 1e5,
-                   "inner_loop": "off", "nominal": "stabilised", "trust_region": 0.05, "prediction": "reference",
+                   "inner_loop": "off", "nominal": "stabilised", "disturbance": "off", "trust_region": 0.05,
+                   "prediction": "reference",
                    "prune": False,
                    "shift_warm_start": False, "simple_bounds": False}}
     cfg = mpc_config_from(scenario_from_dict(doc))

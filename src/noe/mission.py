@@ -78,6 +78,7 @@ def mpc_config_from(scenario: Scenario) -> MPCConfig:
         basis_scaling=m.basis_scaling,
         inner_loop=m.inner_loop,
         nominal=m.nominal,
+        disturbance=m.disturbance,
         trust_region=m.trust_region,
         prediction=m.prediction,
         prune=m.prune,

@@ -34,6 +34,7 @@ Schema (every key optional except where noted; unknown keys are errors)::
     inner_loop = "sas"               # or "off": the thesis' open-loop plan
     basis_scaling = "orthonormal"    # or "none": the thesis' basis as sampled
     nominal = "shifted"              # or "stabilised"; trust_region = 0.0
+    disturbance = "estimate"         # or "off": no input-disturbance estimate (the thesis' model)
     prediction = "compiled"          # or "reference"; prune, shift_warm_start, simple_bounds = true
                                      # (every key is an MPCConfig field: noe.control.mpc documents them)
 
@@ -130,6 +131,7 @@ class MPCSection:
     basis_scaling: str = _MPC.basis_scaling
     inner_loop: str = _MPC.inner_loop
     nominal: str = _MPC.nominal
+    disturbance: str = _MPC.disturbance
     trust_region: float = _MPC.trust_region
     prediction: str = _MPC.prediction
     prune: bool = _MPC.prune
@@ -230,7 +232,7 @@ CHOICES = {("terrain", "voids"): ("fill", "refuse"), ("mpc", "cost_form"): ("dev
            ("guidance", "lateral"): ("route", "redraw"),
            ("mpc", "state_constraints"): ("hard", "soft"), ("mpc", "nominal"): ("shifted", "stabilised"),
            ("mpc", "prediction"): ("compiled", "reference"), ("mpc", "inner_loop"): ("off", "sas"),
-           ("mpc", "basis_scaling"): ("orthonormal", "none"),
+           ("mpc", "basis_scaling"): ("orthonormal", "none"), ("mpc", "disturbance"): ("estimate", "off"),
            ("obstacles", "avoid"): ("bounds", "waypoint"), ("obstacles", "wire_reference"): ("ramp", "step"),
            ("obstacles", "outside"): ("clip", "drop", "error")}
 """Keys that take one of a few words."""

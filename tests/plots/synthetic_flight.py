@@ -80,6 +80,7 @@ def make_result(status=RunStatus.REACHED_GOAL, *, record_agl=True, slow_update=N
         "cost": rng.uniform(10, 50, m),
         "n_active": rng.integers(0, 5, m).astype(float),
         "intervention": np.array([""] * m, dtype=object),
+        "dist_n": np.zeros(m), "dist_e": np.zeros(m), "dist_d": np.zeros(m),
     }
     assert set(mpc) == set(MPC_COLUMNS)
     route = {"start_ne": [0.0, 0.0], "goal_ne": [300.0, 300.0], "capture_radius_m": 10.0,

@@ -72,7 +72,8 @@ def casadi_dynamics(ca, params):
     pars = params.packed  # the equations' parameters as floats, by name (KernelParams)
 
     def rhs(xv, uv):
-        return ca.vertcat(*f_sym([xv[i] for i in range(12)], [uv[i] for i in range(4)], pars, (0.0, 0.0, 0.0)))
+        return ca.vertcat(*f_sym([xv[i] for i in range(12)], [uv[i] for i in range(4)], pars, (0.0, 0.0, 0.0),
+                                 (0.0, 0.0, 0.0)))  # calm air, no input disturbance (as the peers' model)
 
     f = ca.Function("f", [x, u], [rhs(x, u)])
     k1 = rhs(x, u)

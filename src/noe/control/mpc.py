@@ -17,6 +17,10 @@ One update, at state x with the reference r over the horizon:
        U_k = G_k α + U₀_k,   k = 0 … N_P − 1                   (thesis eq. 72)
 
    to first order in α (second-order error, tested against rollouts).
+   The model may carry an estimated input disturbance d̂ (a constant NED acceleration,
+   ``noe.control.disturbance``; MPCConfig.disturbance = "estimate"): the rollout, its
+   sensitivities and the flyable-step check all predict with ẍ = f(x, u) + d̂ (offset-free MPC,
+   Pannocchia & Rawlings 2003; Maeder, Borrelli & Morari 2009).
 4. QP in α:  min Σ_k (Y_k − r_k)ᵀ Q (Y_k − r_k) + Σ_k (U_k − u_ref)ᵀ R (U_k − u_ref)
    subject to control bounds and the altitude floor at every k = 1 … N_P.
    u_ref is the trim control (default, "deviation") or zero (the thesis'
@@ -37,6 +41,7 @@ import numpy as np
 
 from noe.control.basis import BasisSpec, basis_matrix
 from noe.control.constraints import QP_INF, OutputConstraints
+from noe.control.disturbance import DISTURBANCE_FORMS, DisturbanceEstimator
 from noe.control.inner_loop import InnerLoop
 from noe.control.interface import OpenLoopCommands, UpdateInfo, UpdateStatus
 from noe.control.nominal import NOMINAL_FORMS, StabilisedNominal
@@ -48,6 +53,7 @@ from noe.errors import ConfigError
 from noe.guidance.reference import Output, ReferenceHorizon
 from noe.units import wrap_angle
 from noe.vehicle import N_CONTROL, HelicopterParams, State, trim_forward
+from noe.vehicle.kernels import ZERO_BIAS, ZERO_WIND
 
 TRACKED_OUTPUTS = tuple(o.name.lower() for o in Output)
 
@@ -72,9 +78,10 @@ class FloorForm(str, enum.Enum):
 PREDICTIONS = ("compiled", "reference")
 INNER_LOOPS = ("off", "sas")
 BASIS_SCALINGS = ("orthonormal", "none")
-THESIS_FORM = {"inner_loop": "off", "basis_scaling": "none"}
+THESIS_FORM = {"inner_loop": "off", "basis_scaling": "none", "disturbance": "off"}
 """MPCConfig fields that make noe's MPC the thesis' (§4.3): the plan predicted and flown open-loop,
-the basis as sampled.  The thesis studies fly this form; ``noe fly`` flies the defaults."""
+the basis as sampled, the model as designed (no disturbance estimate).  The thesis studies fly this
+form; ``noe fly`` flies the defaults."""
 FLYABLE_TILT_RAD = math.radians(60.0)
 """A plan whose rollout under the inner loop banks or pitches beyond this is scaled back (_flyable_step);
 the loop calls the flight diverged at 80°."""
@@ -131,6 +138,7 @@ class MPCConfig:
     basis_scaling: str = "orthonormal"
     inner_loop: str = "sas"
     nominal: str = "shifted"
+    disturbance: str = "estimate"
     trust_region: float = 0.0
     prediction: str = "compiled"
     # solver
@@ -142,7 +150,7 @@ class MPCConfig:
     GROUPS = {
         "problem": ("horizon_s", "dt", "update_steps", "basis", "q_weights", "r_weights", "cost_form"),
         "constraints": ("floor_form", "floor_margin_m", "state_constraints", "slack_weight"),
-        "algorithm": ("basis_scaling", "inner_loop", "nominal", "trust_region", "prediction"),
+        "algorithm": ("basis_scaling", "inner_loop", "nominal", "disturbance", "trust_region", "prediction"),
         "solver": ("solver", "prune", "shift_warm_start", "simple_bounds"),
     }
 
@@ -174,6 +182,8 @@ class MPCConfig:
         if self.inner_loop != "off" and self.nominal == "stabilised":
             raise ConfigError(f"nominal = {self.nominal!r} is a remedy of the open-loop form: with inner_loop = "
                               f"{self.inner_loop!r} the nominal is already flown under feedback; use 'shifted'")
+        if self.disturbance not in DISTURBANCE_FORMS:
+            raise ConfigError(f"disturbance must be one of {DISTURBANCE_FORMS}, got {self.disturbance!r}")
         if self.prediction not in PREDICTIONS:
             raise ConfigError(f"prediction must be one of {PREDICTIONS}, got {self.prediction!r}")
         for name, enum_type in (("cost_form", CostForm), ("floor_form", FloorForm)):
@@ -277,6 +287,8 @@ class BasisMPC(OpenLoopCommands):
         self._init_structure(cfg.simple_bounds and cfg.inner_loop == "off")
         self._g_peak = np.max(np.abs(self.G), axis=(0, 1))  # each α column's largest command (units of u)
         self.health_check = False  # a Supervisor turns it on (noe.control.supervisor)
+        self.estimator = (DisturbanceEstimator(params, cfg.dt, cfg.update_steps)
+                          if cfg.disturbance == "estimate" else None)
         self.reset()
         if x_trim is not None:
             self._warm_up(np.asarray(x_trim, dtype=float))
@@ -286,11 +298,14 @@ class BasisMPC(OpenLoopCommands):
         first update must not spend its 0.5 s on compilation.  Only pure functions run; no state of
         the controller or the QP solver changes."""
         if self._fast is not None:
-            self._fast.predict(x, self.plan, self.inner)
+            self._fast.predict(x, self.plan, self.inner, ZERO_BIAS)
         if self.inner is not None:
             inner = self.inner
-            max_tilt_inner(x, self.plan, self.config.dt, self.params.packed, (0.0, 0.0, 0.0),
-                           np.ascontiguousarray(inner.K), inner.z_index, inner.z_trim, self.u_min, self.u_max)
+            max_tilt_inner(x, self.plan, self.config.dt, self.params.packed, ZERO_WIND,
+                           np.ascontiguousarray(inner.K), inner.z_index, inner.z_trim, self.u_min, self.u_max,
+                           ZERO_BIAS)
+        if self.estimator is not None:
+            self.estimator.warm_up(x)
 
     def _init_structure(self, simple_bounds: bool) -> None:
         """What never changes between updates: reach bounds for pruning, simple bounds, shift map.
@@ -337,24 +352,41 @@ class BasisMPC(OpenLoopCommands):
         self._last_sign: np.ndarray | None = None
 
     def reset(self) -> None:
-        """Forget the previous plan: the next nominal is trim."""
+        """Forget the previous plan: the next nominal is trim.  The disturbance estimate is kept (it
+        is the vehicle's, not the plan's: a re-linearisation by the supervisor must not bring the
+        offset back); :meth:`reset_disturbance` forgets it too."""
         self.plan = np.tile(self.u_trim, (self.n_steps, 1))
         self.last_prediction: Prediction | None = None
         self.last_alpha: np.ndarray | None = None
         self._last_sign = None
+        if self.estimator is not None:
+            self.estimator.forget()
+
+    def reset_disturbance(self) -> None:
+        """Forget the disturbance estimate (d̂ = 0) as well as the previous plan."""
+        self.reset()
+        if self.estimator is not None:
+            self.estimator.reset()
+
+    @property
+    def bias(self) -> tuple[float, float, float]:
+        """The input disturbance the model predicts with (NED, m/s²): the estimate, or zeros."""
+        return self.estimator.bias if self.estimator is not None else ZERO_BIAS
 
     def predict(self, x: np.ndarray, U0: np.ndarray) -> Prediction:
         """Nominal rollout and output response (``noe.control.prediction``, or its compiled twin);
-        with the inner loop, U0 are commands flown under it."""
+        with the inner loop, U0 are commands flown under it; with the model's disturbance estimate."""
         if self._fast is not None:
-            return self._fast.predict(x, U0, self.inner)
-        return predict(x, U0, self.G, self.config.dt, self.params, inner=self.inner)
+            return self._fast.predict(x, U0, self.inner, self.bias)
+        return predict(x, U0, self.G, self.config.dt, self.params, inner=self.inner, bias=self.bias)
 
     def actuate(self, j: int, x: np.ndarray, commands: np.ndarray) -> np.ndarray:
-        """The control at step j: the command, plus the inner feedback on the measured state x."""
-        if self.inner is None:
-            return commands[j]
-        return np.clip(self.inner.control(commands[j], x), self.u_min, self.u_max)
+        """The control at step j: the command, plus the inner feedback on the measured state x
+        (recorded for the disturbance estimator)."""
+        u = commands[j] if self.inner is None else np.clip(self.inner.control(commands[j], x), self.u_min, self.u_max)
+        if self.estimator is not None:
+            self.estimator.record(x, u)
+        return u
 
     def floor(self, ground_m: float, ref: ReferenceHorizon, j: int) -> float:
         """The altitude floor (m MSL) in force ``j`` control steps after an update, for the record:
@@ -386,6 +418,9 @@ class BasisMPC(OpenLoopCommands):
         """
         t0 = time.perf_counter()
         cfg, N = self.config, self.n_steps
+        if self.estimator is not None:
+            # One-step predictions of the steps flown since the previous update: their residual updates d̂.
+            self.estimator.update(x)
         if cfg.inner_loop == "sas" and self.inner is None:
             speed = float(np.hypot(x[State.U], x[State.W]))
             x_trim, u_trim = trim_forward(speed, 0.0, self.params)
@@ -395,7 +430,7 @@ class BasisMPC(OpenLoopCommands):
                 speed = float(np.hypot(x[State.U], x[State.W]))
                 x_trim, u_trim = trim_forward(speed, 0.0, self.params)
                 self._stabilise = StabilisedNominal(x_trim, u_trim, cfg.dt, self.params)
-            self.plan = self._stabilise(x, self.plan)
+            self.plan = self._stabilise(x, self.plan, self.bias)
         U0 = self.plan if cfg.nominal != "trim" else np.tile(self.u_trim, (N, 1))
         pred = self.predict(x, U0)
         t_pred = time.perf_counter()
@@ -465,12 +500,12 @@ class BasisMPC(OpenLoopCommands):
                                 health_limits(cfg.horizon_s, cfg.update_steps))
         if problem is not None:
             return None, UpdateInfo(status=UpdateStatus.FAILED, detail=f"unhealthy QP: {problem}",
-                                    iteration_time_s=time.perf_counter() - t0)
+                                    iteration_time_s=time.perf_counter() - t0, disturbance=self._bias_record())
         t_rows = time.perf_counter()
         sol = self.solver.solve(H, g, A, lower, upper, n_bounds=n_bounds, warm=warm)
         t_qp = time.perf_counter()
         info = UpdateInfo(status=sol.status, qp_iterations=sol.iterations, qp_time_s=sol.solve_time_s,
-                          iteration_time_s=0.0, detail=sol.detail)
+                          iteration_time_s=0.0, detail=sol.detail, disturbance=self._bias_record())
         info.profile = {"prediction": t_pred - t0, "cost": t_cost - t_pred, "rows": t_rows - t_cost,
                         "qp": t_qp - t_rows}
         if sol.status is not QPStatus.OPTIMAL or not np.all(np.isfinite(sol.z)):
@@ -500,7 +535,13 @@ class BasisMPC(OpenLoopCommands):
         info.iteration_time_s = time.perf_counter() - t0
         info.profile["bookkeeping"] = info.iteration_time_s - (t_qp - t0)
         self.last_prediction, self.last_alpha = pred, alpha
+        if self.estimator is not None:
+            self.estimator.start()  # the states and controls actuate() sees from here are recorded
         return plan[:n_u], info
+
+    def _bias_record(self):
+        """The disturbance this update predicted with, for ``UpdateInfo.disturbance`` (None when off)."""
+        return self.estimator.bias if self.estimator is not None else None
 
     def _flyable_step(self, x: np.ndarray, U0: np.ndarray, alpha: np.ndarray, info: UpdateInfo) -> np.ndarray:
         """α, or α scaled back (½, ¼, …) until the new plan flown under the inner loop keeps |φ|, |θ|
@@ -513,8 +554,8 @@ class BasisMPC(OpenLoopCommands):
         while True:
             plan = U0 + self.G @ (scale * alpha)
             tilt = max_tilt_inner(np.asarray(x, dtype=float), np.ascontiguousarray(plan), self.config.dt, pars,
-                                  (0.0, 0.0, 0.0), np.ascontiguousarray(inner.K), inner.z_index, inner.z_trim,
-                                  self.u_min, self.u_max)
+                                  ZERO_WIND, np.ascontiguousarray(inner.K), inner.z_index, inner.z_trim,
+                                  self.u_min, self.u_max, self.bias)
             if tilt <= FLYABLE_TILT_RAD or scale <= MIN_STEP_SCALE:
                 break
             scale *= 0.5

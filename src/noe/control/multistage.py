@@ -109,7 +109,9 @@ class MultistageMPC(StandardMPC):
         t0 = time.perf_counter()
         cfg, N = self.config, self.n_steps
         U0 = self.plan
-        pred, Ad, Bd = self._jac_predictor.predict_with_jacobians(x, U0)
+        if self.estimator is not None:  # the input-disturbance estimate, as BasisMPC.step
+            self.estimator.update(x)
+        pred, Ad, Bd = self._jac_predictor.predict_with_jacobians(x, U0, self.bias)
         t_pred = time.perf_counter()
         Y0 = pred.Y0
         err0 = Y0 - ref.outputs()[1 : N + 1]
@@ -161,7 +163,7 @@ class MultistageMPC(StandardMPC):
                   QPStatus.INFEASIBLE if out in (st.PIQP_PRIMAL_INFEASIBLE, st.PIQP_DUAL_INFEASIBLE) else
                   QPStatus.MAX_ITER if out == st.PIQP_MAX_ITER_REACHED else QPStatus.FAILED)
         info = UpdateInfo(status=status, qp_iterations=int(res.info.iter), qp_time_s=t_qp - t_rows,
-                          iteration_time_s=0.0, detail=str(out))
+                          iteration_time_s=0.0, detail=str(out), disturbance=self._bias_record())
         info.profile = {"prediction": t_pred - t0, "cost": t_cost - t_pred, "rows": t_rows - t_cost,
                         "qp": t_qp - t_rows}
         w = np.array(res.x)
@@ -185,6 +187,8 @@ class MultistageMPC(StandardMPC):
         info.iteration_time_s = time.perf_counter() - t0
         info.profile["bookkeeping"] = info.iteration_time_s - (t_qp - t0)
         self.last_prediction, self.last_alpha = pred, du.T.ravel()  # α of the box basis: channel-major
+        if self.estimator is not None:
+            self.estimator.start()
         return plan[:n_u], info
 
 

@@ -31,7 +31,7 @@ import numpy as np
 import scipy.linalg
 
 from noe.vehicle import HelicopterParams, State, rk4_step_sensitivity
-from noe.vehicle.kernels import ZERO_WIND, rk4_step
+from noe.vehicle.kernels import ZERO_BIAS, ZERO_WIND, rk4_step
 
 NOMINAL_FORMS = ("shifted", "stabilised", "trim")
 """shifted: thesis §4.3.1; stabilised: this module; trim: trim commands (the pre-stabilised MPC's c = 0)."""
@@ -55,8 +55,9 @@ def body_feedback_gain(x_trim: np.ndarray, u_trim: np.ndarray, dt: float, params
 
 
 @numba.njit(cache=True)
-def _stabilised_rollout(x0, U0, K, z_trim, body, u_min, u_max, h, pars, wind, U_out):
-    """Fill U_out with the controls of the RK4 rollout of U0 under u = clip(U0_k − K(z − z_trim))."""
+def _stabilised_rollout(x0, U0, K, z_trim, body, u_min, u_max, h, pars, wind, U_out, bias=ZERO_BIAS):
+    """Fill U_out with the controls of the RK4 rollout of U0 under u = clip(U0_k − K(z − z_trim))
+    (``bias``: the model's input-disturbance acceleration, NED m/s²)."""
     x = x0.copy()
     for k in range(U0.shape[0]):
         for c in range(U0.shape[1]):
@@ -64,7 +65,7 @@ def _stabilised_rollout(x0, U0, K, z_trim, body, u_min, u_max, h, pars, wind, U_
             for j in range(body.shape[0]):
                 acc -= K[c, j] * (x[body[j]] - z_trim[j])
             U_out[k, c] = min(max(acc, u_min[c]), u_max[c])
-        rk4_step(x, U_out[k], h, pars, wind, x)
+        rk4_step(x, U_out[k], h, pars, wind, x, bias)
 
 
 class StabilisedNominal:
@@ -77,10 +78,11 @@ class StabilisedNominal:
         self.pars = params.packed
         self.u_min, self.u_max = params.u_min, params.u_max
 
-    def __call__(self, x: np.ndarray, U0: np.ndarray) -> np.ndarray:
-        """U₀' for the current state ``x`` (a new array)."""
+    def __call__(self, x: np.ndarray, U0: np.ndarray, bias=ZERO_BIAS) -> np.ndarray:
+        """U₀' for the current state ``x`` (a new array); ``bias`` the model's input-disturbance
+        acceleration (3 floats, NED, m/s²)."""
         out = np.empty_like(U0, dtype=float)
         _stabilised_rollout(np.asarray(x, dtype=float), np.ascontiguousarray(U0, dtype=float), self.K,
                             self.z_trim, BODY.astype(np.int64), self.u_min, self.u_max, self.dt, self.pars,
-                            ZERO_WIND, out)
+                            ZERO_WIND, out, tuple(float(b) for b in bias))
         return out

@@ -82,11 +82,13 @@ def response(Ad: np.ndarray, Bd: np.ndarray, G: np.ndarray) -> np.ndarray:
 
 
 def predict(x: np.ndarray, U0: np.ndarray, G: np.ndarray, dt: float, params: HelicopterParams,
-            inner=None) -> Prediction:
+            inner=None, bias=None) -> Prediction:
     """Nominal rollout of U₀ from x and the response of its outputs to α (reference implementation);
-    with ``inner`` (an InnerLoop) U₀ are commands flown under the inner feedback (module docstring)."""
+    with ``inner`` (an InnerLoop) U₀ are commands flown under the inner feedback (module docstring);
+    ``bias`` the model's input-disturbance acceleration (NED, m/s², ``noe.control.disturbance``),
+    None or zeros for none."""
     if inner is None:
-        X0, Ad, Bd = rollout_sensitivity(x, U0, dt, params)
+        X0, Ad, Bd = rollout_sensitivity(x, U0, dt, params, bias_ned=bias)
         return Prediction(X0=X0, Y0=output_rows(X0[1:]), S=response(Ad, Bd, G))
     n_steps, n_alpha = G.shape[0], G.shape[2]
     KE = inner.K @ inner.selector()
@@ -98,7 +100,7 @@ def predict(x: np.ndarray, U0: np.ndarray, G: np.ndarray, dt: float, params: Hel
     M = np.zeros((len(State), n_alpha))
     for k in range(n_steps):
         U[k] = inner.control(U0[k], X0[k])
-        X0[k + 1], Ad, Bd = rk4_step_sensitivity(X0[k], U[k], dt, params)
+        X0[k + 1], Ad, Bd = rk4_step_sensitivity(X0[k], U[k], dt, params, bias_ned=bias)
         W[k] = G[k] - KE @ M
         M = Ad @ M + Bd @ W[k]
         S[k] = C_OUTPUT @ M

@@ -7,7 +7,9 @@ One numba kernel does, along the horizon k = 0 … N_P − 1, in one pass:
     S_{k+1}             = C M_{k+1},  Y₀_{k+1} = C x_{k+1}
 
 with the RK4 step of :mod:`noe.vehicle.kernels` (the one compiled copy of the
-equations, also flown by the plant).  Two structural facts are used, neither
+equations, also flown by the plant), under the input-disturbance acceleration
+``bias`` (NED, m/s²; :mod:`noe.control.disturbance`) when one is given — zero
+leaves every number as without it.  Two structural facts are used, neither
 changes the arithmetic of a non-zero term:
 
 * G_k is sparse for local bases (box: one non-zero per channel and step), so
@@ -30,18 +32,19 @@ import numpy as np
 
 from noe.control.prediction import OUTPUT_SIGN, OUTPUT_STATE, Prediction, output_rows
 from noe.vehicle import HelicopterParams
-from noe.vehicle.kernels import NU, NX, NXU, ZERO_WIND, rk4_sens_step, rk4_step
+from noe.vehicle.kernels import NU, NX, NXU, ZERO_BIAS, ZERO_WIND, rk4_sens_step, rk4_step
 
 _N_OUT = len(OUTPUT_STATE)
 
 
 @numba.njit(cache=True)
-def _kernel(x0, U0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, X, S, AB, M, Mn):
+def _kernel(x0, U0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, X, S, AB, M, Mn, bias):
     """Fill X (N+1, 12), S (N, 4, n_α) and AB (N, 12, 16) = [A_k | B_k] in place; see the module docstring.
 
     g_ptr/g_row/g_col/g_val: non-zeros of G_k (row = channel c, col = position of
     α_j in ``order``) for k in g_ptr[k]:g_ptr[k+1].  M (12, n_α) holds M_k in the
-    permuted column order; Mn is a work buffer of the same shape.
+    permuted column order; Mn is a work buffer of the same shape.  ``bias``: the model's
+    input-disturbance acceleration (NED, m/s²).
     """
     N = U0.shape[0]
     n_alpha = M.shape[1]
@@ -57,7 +60,7 @@ def _kernel(x0, U0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, X,
             for j in range(NXU):
                 Sa[i, j] = 0.0
             Sa[i, i] = 1.0
-        rk4_sens_step(X[k], U0[k], h, pars, wind, X[k + 1], Sa)
+        rk4_sens_step(X[k], U0[k], h, pars, wind, X[k + 1], Sa, bias)
         # --- M_{k+1} = A_k M_k + B_k G_k on the live columns ----------------
         live = n_live[k]
         for i in range(NX):
@@ -90,7 +93,7 @@ def _kernel(x0, U0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, X,
 
 @numba.njit(cache=True)
 def _kernel_inner(x0, V0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, K, z_index, z_trim,
-                  X, U, S, W, AB, M, Mn, Wk):
+                  X, U, S, W, AB, M, Mn, Wk, bias):
     """The pre-stabilised prediction (noe.control.prediction, inner loop): fill X, U (applied nominal
     controls), S, W (applied-control response) and AB; Wk (4, n_α) is a work buffer.
 
@@ -114,7 +117,7 @@ def _kernel_inner(x0, V0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_li
             for j in range(NXU):
                 Sa[i, j] = 0.0
             Sa[i, i] = 1.0
-        rk4_sens_step(X[k], U[k], h, pars, wind, X[k + 1], Sa)
+        rk4_sens_step(X[k], U[k], h, pars, wind, X[k + 1], Sa, bias)
         live = n_live[k]
         # --- W_k = G_k − K E M_k on the live columns (permuted order) ---------
         for c in range(NU):
@@ -157,9 +160,10 @@ def _kernel_inner(x0, V0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_li
 
 
 @numba.njit(cache=True)
-def max_tilt_inner(x0, V, h, pars, wind, K, z_index, z_trim, u_min, u_max):
+def max_tilt_inner(x0, V, h, pars, wind, K, z_index, z_trim, u_min, u_max, bias=ZERO_BIAS):
     """Largest |φ| or |θ| (rad) along the rollout of commands V (N, 4) from x0 flown under the inner
-    loop u = clip(v − K (z − z*)) — the plant's law, saturation included; inf if the state blows up."""
+    loop u = clip(v − K (z − z*)) — the plant's law, saturation included; inf if the state blows up.
+    ``bias``: the model's input-disturbance acceleration (NED, m/s²)."""
     x = x0.copy()
     u = np.empty(NU)
     worst = max(abs(x[6]), abs(x[7]))
@@ -169,12 +173,22 @@ def max_tilt_inner(x0, V, h, pars, wind, K, z_index, z_trim, u_min, u_max):
             for z in range(z_index.shape[0]):
                 acc -= K[c, z] * (x[z_index[z]] - z_trim[z])
             u[c] = min(max(acc, u_min[c]), u_max[c])
-        rk4_step(x, u, h, pars, wind, x)
+        rk4_step(x, u, h, pars, wind, x, bias)
         tilt = max(abs(x[6]), abs(x[7]))
         if not tilt < 1e6:
             return np.inf
         worst = max(worst, tilt)
     return worst
+
+
+def _bias3(bias) -> tuple[float, float, float]:
+    """The bias as the kernels take it: a tuple of three Python floats (one numba specialisation)."""
+    if bias is None:
+        return ZERO_BIAS
+    b = tuple(float(v) for v in bias)
+    if len(b) != 3:
+        raise ValueError(f"bias must be 3 numbers (NED, m/s²), got {bias!r}")
+    return b
 
 
 class FastPredictor:
@@ -209,11 +223,13 @@ class FastPredictor:
         self._Mn = np.empty((NX, self.n_alpha))
         self._Wk = np.empty((NU, self.n_alpha))
 
-    def predict(self, x: np.ndarray, U0: np.ndarray, inner=None) -> Prediction:
+    def predict(self, x: np.ndarray, U0: np.ndarray, inner=None, bias=ZERO_BIAS) -> Prediction:
         """Nominal rollout of U₀ from x and the output response S (same as the reference ``predict``);
-        with ``inner`` (an InnerLoop) U₀ are commands flown under the inner feedback."""
+        with ``inner`` (an InnerLoop) U₀ are commands flown under the inner feedback; ``bias`` the
+        input-disturbance acceleration (3 floats, NED, m/s²) the model adds."""
+        bias = _bias3(bias)
         if inner is None:
-            return self.predict_with_jacobians(x, U0)[0]
+            return self.predict_with_jacobians(x, U0, bias)[0]
         x = np.ascontiguousarray(x, dtype=float)
         V0 = np.ascontiguousarray(U0, dtype=float)
         if x.shape != (NX,) or V0.shape != (self.n_steps, NU):
@@ -225,12 +241,14 @@ class FastPredictor:
         AB = np.empty((self.n_steps, NX, NXU))
         _kernel_inner(x, V0, self.dt, self.pars, ZERO_WIND, self.g_ptr, self.g_row, self.g_col, self.g_val,
                       self.order, self.n_live, np.ascontiguousarray(inner.K), inner.z_index, inner.z_trim,
-                      X0, U, S, W, AB, self._M, self._Mn, self._Wk)
+                      X0, U, S, W, AB, self._M, self._Mn, self._Wk, bias)
         return Prediction(X0=X0, Y0=output_rows(X0[1:]), S=S, U=U, W=W)
 
-    def predict_with_jacobians(self, x: np.ndarray, U0: np.ndarray) -> tuple[Prediction, np.ndarray, np.ndarray]:
+    def predict_with_jacobians(self, x: np.ndarray, U0: np.ndarray,
+                               bias=ZERO_BIAS) -> tuple[Prediction, np.ndarray, np.ndarray]:
         """The Prediction and the step Jacobians Ad (N, 12, 12), Bd (N, 12, 4) along it
         (those of ``noe.vehicle.rollout_sensitivity``)."""
+        bias = _bias3(bias)
         x = np.ascontiguousarray(x, dtype=float)
         U0 = np.ascontiguousarray(U0, dtype=float)
         if x.shape != (NX,) or U0.shape != (self.n_steps, NU):
@@ -239,7 +257,7 @@ class FastPredictor:
         S = np.empty((self.n_steps, _N_OUT, self.n_alpha))
         AB = np.empty((self.n_steps, NX, NXU))
         _kernel(x, U0, self.dt, self.pars, ZERO_WIND, self.g_ptr, self.g_row, self.g_col, self.g_val,
-                self.order, self.n_live, X0, S, AB, self._M, self._Mn)
+                self.order, self.n_live, X0, S, AB, self._M, self._Mn, bias)
         return Prediction(X0=X0, Y0=output_rows(X0[1:]), S=S), AB[:, :, :NX], AB[:, :, NX:]
 
 

@@ -129,8 +129,9 @@ class FlightRecorder:
         self.sample(t, x, u, self.rows["ref"][-1], ground, self.rows["floor"][-1])
 
     def update(self, t, info, wall_s: float) -> None:
+        dist = getattr(info, "disturbance", None) or (math.nan, math.nan, math.nan)
         for key, value in zip(MPC_COLUMNS, (t, info.status.value, info.qp_iterations, info.qp_time_s * 1e3,
-                                             wall_s * 1e3, info.cost, info.n_active, info.intervention)):
+                                             wall_s * 1e3, info.cost, info.n_active, info.intervention, *dist)):
             self.updates[key].append(value)
 
     def result(self, status, message, route: Route, frame, settings, world, obstacles, agl_m) -> RunResult:

@@ -7,6 +7,8 @@
 - Timing: MPC iteration and QP time as {median, p95, max} in ms.
 - Interventions of the supervisor (``noe.control.supervisor``): updates re-linearised,
   backups engaged, resumptions, and the time flown in backup.
+- Input-disturbance estimate (``noe.control.disturbance``): the last and the mean estimate
+  [n, e, d] (m/s²) over the updates that predicted with one.
 """
 
 from __future__ import annotations
@@ -81,8 +83,24 @@ def flight_summary(result, agl_ref_m: float, min_clearance_m: float, obstacles: 
         "qp_ms": stats(mpc["qp_ms"]),
         "qp_iterations": stats(mpc["qp_iterations"]),
         **intervention_summary(mpc, float(t[-1]) if t.size else 0.0),
+        **disturbance_summary(mpc),
         **obstacle_summary(obstacles),
     }
+
+
+def disturbance_summary(mpc: dict) -> dict:
+    """``disturbance_mps2``: {final: the last estimate [n, e, d], mean: the mean estimate, max_norm: the
+    largest |d̂|} (m/s², NED) over the updates that predicted with one (``dist_*`` columns finite);
+    null for a run without (disturbance "off", another controller, an older run)."""
+    cols = [np.asarray(mpc.get(c, []), dtype=float) for c in ("dist_n", "dist_e", "dist_d")]
+    if not all(c.size for c in cols) or len({c.size for c in cols}) != 1:
+        return {"disturbance_mps2": None}
+    d = np.column_stack(cols)
+    d = d[np.all(np.isfinite(d), axis=1)]
+    if not len(d):
+        return {"disturbance_mps2": None}
+    return {"disturbance_mps2": {"final": [float(v) for v in d[-1]], "mean": [float(v) for v in d.mean(axis=0)],
+                                 "max_norm": float(np.max(np.linalg.norm(d, axis=1)))}}
 
 
 def intervention_summary(mpc: dict, end_time_s: float) -> dict:

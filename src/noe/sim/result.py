@@ -8,7 +8,9 @@ Files written by ``RunResult.save(dir)``:
 - ``mpc.csv``        one row per MPC update: time, QP status, iterations,
   QP and whole-iteration time (ms), horizon cost, active constraints, the
   supervisor's intervention ("", "relinearised", "backup", "resumed";
-  ``noe.control.supervisor``).
+  ``noe.control.supervisor``), the input-disturbance estimate the update
+  predicted with ``dist_n, dist_e, dist_d`` (NED, m/s²; ``noe.control.disturbance``;
+  empty — NaN — for a controller without one, and for runs written before the columns existed).
 - ``summary.json``   status, metrics (``noe.sim.metrics``) and the settings used.
 """
 
@@ -31,7 +33,8 @@ REF_COLUMNS = ["ref_n", "ref_e", "ref_h", "ref_psi"]
 TRAJECTORY_COLUMNS = (
     ["t"] + STATE_COLUMNS + CONTROL_COLUMNS + REF_COLUMNS + ["terrain", "agl", "floor", "lat", "lon"]
 )
-MPC_COLUMNS = ["t", "status", "qp_iterations", "qp_ms", "iteration_ms", "cost", "n_active", "intervention"]
+MPC_COLUMNS = ["t", "status", "qp_iterations", "qp_ms", "iteration_ms", "cost", "n_active", "intervention",
+               "dist_n", "dist_e", "dist_d"]
 MPC_TEXT_COLUMNS = ("status", "intervention")
 MPC_DEFAULTS = {"intervention": ""}
 """Value of a column a run written before it existed holds (``RunResult.load``)."""

@@ -15,6 +15,18 @@ right-handed NED/FRD convention of this project):
 with R_bn = Rz(ψ) Ry(θ) Rx(φ) (body → NED) and V_air = V − R_bnᵀ w_ned
 (constant wind in NED, m/s).
 
+Input disturbance (the MPC's offset-free model, :mod:`noe.control.disturbance`):
+an optional constant acceleration ``bias`` b = (b_n, b_e, b_d) in NED (m/s²)
+adds to the translational dynamics, ẍ_ned = f(x, u) + b, i.e. the body-axis
+acceleration gets R_bnᵀ b:
+
+    V̇ = … + R_bnᵀ b
+
+and the Jacobian the attitude derivatives of that term (the same rotation
+derivatives as gravity's and the wind's, below).  The term is evaluated only
+when b ≠ 0, so a zero bias (the default, ``ZERO_BIAS``) leaves every result
+bit for bit as without it.
+
 Moment arms (body FRD, z down): hub r_MR = [0, 0, −h_R] (above the CG),
 tail rotor r_TR = [−l_T, 0, 0] (behind it).  Hence
 
@@ -66,11 +78,14 @@ from noe.vehicle.params import (
 
 ZERO_WIND = (0.0, 0.0, 0.0)
 """Calm air as the equations' ``wind`` argument: (w_n, w_e, w_d) in NED (m/s)."""
+ZERO_BIAS = (0.0, 0.0, 0.0)
+"""No input disturbance as the equations' ``bias`` argument: (b_n, b_e, b_d) in NED (m/s²)."""
 
 
-def _f_core(x, uc, pars, wind):
+def _f_core(x, uc, pars, wind, bias=ZERO_BIAS):
     """ẋ as a 12-tuple of floats (units of x per second).  x: 12 floats, uc: 4 floats,
-    pars: :class:`KernelParams`, wind: (w_n, w_e, w_d) in NED (m/s)."""
+    pars: :class:`KernelParams`, wind: (w_n, w_e, w_d) in NED (m/s), bias: the input-disturbance
+    acceleration (b_n, b_e, b_d) in NED (m/s²), added as R_bnᵀ b to V̇ only when non-zero."""
     g = pars.g
     Jxx = pars.Jxx
     Jyy = pars.Jyy
@@ -125,6 +140,14 @@ def _f_core(x, uc, pars, wind):
     du = r * v - q * w + g * r31 + Fx - kds * ua
     dv = p * w - r * u + g * r32 + Fy + Ttr - kds * va
     dw = q * u - p * v + g * r33 + Fz - kds * wa
+    bn = bias[0]
+    be = bias[1]
+    bd = bias[2]
+    if bn != 0.0 or be != 0.0 or bd != 0.0:
+        # Input disturbance b (NED) in body axes, R_bnᵀ b; skipped at b = 0 (bit-identical results).
+        du = du + (r11 * bn + r21 * be + r31 * bd)
+        dv = dv + (r12 * bn + r22 * be + r32 * bd)
+        dw = dw + (r13 * bn + r23 * be + r33 * bd)
 
     # M = [h_R F_y, −h_R F_x, −l_T T_TR];  ω̇ = J⁻¹(M − ω × Jω).
     dp = (hR * Fy + (Jyy - Jzz) * q * r) / Jxx
@@ -142,8 +165,9 @@ def _f_core(x, uc, pars, wind):
     return (du, dv, dw, dp, dq, dr, dphi, dth, dpsi, dn, de, dd)
 
 
-def _jac_core(x, uc, pars, wind, J):
-    """Write [∂f/∂x | ∂f/∂u] into ``J`` (12×16, must be zero on entry)."""
+def _jac_core(x, uc, pars, wind, J, bias=ZERO_BIAS):
+    """Write [∂f/∂x | ∂f/∂u] into ``J`` (12×16, must be zero on entry); ``bias`` as in :func:`_f_core`
+    (its term R_bnᵀ b depends on the attitude only)."""
     g = pars.g
     Jxx = pars.Jxx
     Jyy = pars.Jyy
@@ -260,6 +284,23 @@ def _jac_core(x, uc, pars, wind, J):
     J[X_U, X_PSI] = d11 * wps_x + d12 * wps_y + d13 * wps_z
     J[X_V, X_PSI] = d12 * wps_x + d22 * wps_y + d23 * wps_z
     J[X_W, X_PSI] = d13 * wps_x + d23 * wps_y + d33 * wps_z
+    bn = bias[0]
+    be = bias[1]
+    bd = bias[2]
+    if bn != 0.0 or be != 0.0 or bd != 0.0:
+        # Input disturbance b_b = R_bnᵀ b: ∂b_b/∂φ = b_b × e1, ∂b_b/∂θ = b_b × a,
+        # ∂b_b/∂ψ = b_b × (R_bnᵀ e3), as for gravity and the wind above.
+        bbx = r11 * bn + r21 * be + r31 * bd
+        bby = r12 * bn + r22 * be + r32 * bd
+        bbz = r13 * bn + r23 * be + r33 * bd
+        J[X_V, X_PHI] += bbz
+        J[X_W, X_PHI] += -bby
+        J[X_U, X_THETA] += -bby * sphi - bbz * cphi
+        J[X_V, X_THETA] += bbx * sphi
+        J[X_W, X_THETA] += bbx * cphi
+        J[X_U, X_PSI] += bby * r33 - bbz * r32
+        J[X_V, X_PSI] += bbz * r31 - bbx * r33
+        J[X_W, X_PSI] += bbx * r32 - bby * r31
 
     # --- rate rows -----------------------------------------------------
     J[X_P, X_Q] = (Jyy - Jzz) * r / Jxx
@@ -358,23 +399,30 @@ def _wind_tuple(wind_ned):
     return tuple(_as_list(wind_ned, 3, "wind_ned"))
 
 
-def dynamics(x, u, params: HelicopterParams, wind_ned=None) -> np.ndarray:
+def _bias_tuple(bias_ned):
+    if bias_ned is None:
+        return ZERO_BIAS
+    return tuple(_as_list(bias_ned, 3, "bias_ned"))
+
+
+def dynamics(x, u, params: HelicopterParams, wind_ned=None, bias_ned=None) -> np.ndarray:
     """State derivative ẋ = f(x, u) (units of x per second), shape (12,).
 
     x: state (12,), see :class:`State`; u: control (4,), see :class:`Control`;
-    wind_ned: constant wind velocity in NED (m/s), default calm.
+    wind_ned: constant wind velocity in NED (m/s), default calm; bias_ned: input-disturbance
+    acceleration in NED (m/s²) added to the translational dynamics, default none.
     """
     return np.array(_f_core(_as_list(x, NX, "x"), _as_list(u, N_CONTROL, "u"),
-                            params.packed, _wind_tuple(wind_ned)))
+                            params.packed, _wind_tuple(wind_ned), _bias_tuple(bias_ned)))
 
 
-def jacobians(x, u, params: HelicopterParams, wind_ned=None) -> tuple[np.ndarray, np.ndarray]:
+def jacobians(x, u, params: HelicopterParams, wind_ned=None, bias_ned=None) -> tuple[np.ndarray, np.ndarray]:
     """Analytic Jacobians ``(A, B) = (∂f/∂x (12×12), ∂f/∂u (12×4))`` at (x, u).
 
-    Wind is held constant (not differentiated).  Singular where f is, at
+    Wind and bias are held constant (not differentiated).  Singular where f is, at
     cos θ = 0 (Euler 3-2-1 gimbal lock).
     """
     J = np.zeros((NX, NXU))
     _jac_core(_as_list(x, NX, "x"), _as_list(u, N_CONTROL, "u"), params.packed,
-              _wind_tuple(wind_ned), J)
+              _wind_tuple(wind_ned), J, _bias_tuple(bias_ned))
     return J[:, :NX], J[:, NX:]

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from noe.vehicle.dynamics import _as_list, _f_core, _jac_core, _wind_tuple
+from noe.vehicle.dynamics import ZERO_BIAS, _as_list, _bias_tuple, _f_core, _jac_core, _wind_tuple
 from noe.vehicle.params import N_CONTROL, N_STATE, NX, NXU, HelicopterParams
 
 
@@ -37,22 +37,23 @@ def _check_step(dt, n_sub):
     return dt, int(n_sub)
 
 
-def _rk4_ref(xs, us, h, pars, wind, Saug=None, Jbuf=None):
+def _rk4_ref(xs, us, h, pars, wind, Saug=None, Jbuf=None, bias=ZERO_BIAS):
     """One RK4 sub-step of ``h`` s on the state list ``xs`` (returns the new list).
 
     With ``Saug`` (16×16; rows 12: are [0 I] and stay so) also advance the
     augmented sensitivity in place (``Jbuf`` 12×16 is work space): stage i
     evaluates f and its Jacobian at x + c_i·h·k_{i−1} with the sensitivity
     S + c_i·h·K_{i−1} (c = 0, ½, ½, 1), the chain rule through the same
-    stages, so (Ad, Bd) is the exact derivative of the discrete step."""
+    stages, so (Ad, Bd) is the exact derivative of the discrete step.  ``bias``: the
+    input-disturbance acceleration (NED, m/s², :func:`noe.vehicle.dynamics._f_core`)."""
     ks, Ks = [], []
     x_stage, S_stage = xs, Saug
     for c in (0.5, 0.5, 1.0, None):
-        k = _f_core(x_stage, us, pars, wind)
+        k = _f_core(x_stage, us, pars, wind, bias)
         ks.append(k)
         if Saug is not None:
             Jbuf.fill(0.0)
-            _jac_core(x_stage, us, pars, wind, Jbuf)
+            _jac_core(x_stage, us, pars, wind, Jbuf, bias)
             K = Jbuf @ S_stage
             Ks.append(K)
         if c is not None:
@@ -66,16 +67,18 @@ def _rk4_ref(xs, us, h, pars, wind, Saug=None, Jbuf=None):
     return [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(xs, *ks)]
 
 
-def rk4_step(x, u, dt, params: HelicopterParams, wind_ned=None, n_sub: int = 1) -> np.ndarray:
-    """State after ``dt`` seconds of constant control ``u``, by ``n_sub`` RK4 sub-steps. Shape (12,)."""
+def rk4_step(x, u, dt, params: HelicopterParams, wind_ned=None, n_sub: int = 1, bias_ned=None) -> np.ndarray:
+    """State after ``dt`` seconds of constant control ``u``, by ``n_sub`` RK4 sub-steps. Shape (12,).
+    ``bias_ned``: input-disturbance acceleration (NED, m/s²), default none (as every function here)."""
     dt, n_sub = _check_step(dt, n_sub)
     xs = _as_list(x, NX, "x")
     us = _as_list(u, N_CONTROL, "u")
     pars = params.packed
     wind = _wind_tuple(wind_ned)
+    bias = _bias_tuple(bias_ned)
     h = dt / n_sub
     for _ in range(n_sub):
-        xs = _rk4_ref(xs, us, h, pars, wind)
+        xs = _rk4_ref(xs, us, h, pars, wind, bias=bias)
     return np.array(xs)
 
 
@@ -86,7 +89,7 @@ def _fresh_saug():
 
 
 def rk4_step_sensitivity(x, u, dt, params: HelicopterParams, wind_ned=None,
-                         n_sub: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                         n_sub: int = 1, bias_ned=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(x_next (12,), Ad (12×12), Bd (12×4))``: the RK4 step and its exact
     derivatives ``Ad = ∂x_next/∂x``, ``Bd = ∂x_next/∂u`` (u held over the step)."""
     dt, n_sub = _check_step(dt, n_sub)
@@ -94,11 +97,12 @@ def rk4_step_sensitivity(x, u, dt, params: HelicopterParams, wind_ned=None,
     us = _as_list(u, N_CONTROL, "u")
     pars = params.packed
     wind = _wind_tuple(wind_ned)
+    bias = _bias_tuple(bias_ned)
     h = dt / n_sub
     Saug = _fresh_saug()
     Jbuf = np.zeros((NX, NXU))
     for _ in range(n_sub):
-        xs = _rk4_ref(xs, us, h, pars, wind, Saug, Jbuf)
+        xs = _rk4_ref(xs, us, h, pars, wind, Saug, Jbuf, bias)
     return np.array(xs), Saug[:NX, :NX].copy(), Saug[:NX, NX:].copy()
 
 
@@ -112,24 +116,25 @@ def _check_rollout(x0, U):
     return x0, U
 
 
-def rollout(x0, U, dt, params: HelicopterParams, wind_ned=None, n_sub: int = 1) -> np.ndarray:
+def rollout(x0, U, dt, params: HelicopterParams, wind_ned=None, n_sub: int = 1, bias_ned=None) -> np.ndarray:
     """Trajectory ``X`` ((N+1)×12) from ``x0`` under controls ``U`` (N×4), each held for ``dt`` s.
     ``X[0] = x0``, ``X[k+1] = rk4_step(X[k], U[k], dt)``."""
     dt, n_sub = _check_step(dt, n_sub)
     x0, U = _check_rollout(x0, U)
     pars = params.packed
     wind = _wind_tuple(wind_ned)
+    bias = _bias_tuple(bias_ned)
     h = dt / n_sub
     xs = x0.tolist()
     rows = [xs]
     for us in U.tolist():
         for _ in range(n_sub):
-            xs = _rk4_ref(xs, us, h, pars, wind)
+            xs = _rk4_ref(xs, us, h, pars, wind, bias=bias)
         rows.append(xs)
     return np.array(rows)
 
 
-def rollout_sensitivity(x0, U, dt, params: HelicopterParams, wind_ned=None, n_sub: int = 1
+def rollout_sensitivity(x0, U, dt, params: HelicopterParams, wind_ned=None, n_sub: int = 1, bias_ned=None
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(X ((N+1)×12), Ad (N×12×12), Bd (N×12×4))``: the rollout and the exact
     per-step derivatives ``Ad[k] = ∂X[k+1]/∂X[k]``, ``Bd[k] = ∂X[k+1]/∂U[k]``.
@@ -141,6 +146,7 @@ def rollout_sensitivity(x0, U, dt, params: HelicopterParams, wind_ned=None, n_su
     N = U.shape[0]
     pars = params.packed
     wind = _wind_tuple(wind_ned)
+    bias = _bias_tuple(bias_ned)
     h = dt / n_sub
     X = np.empty((N + 1, N_STATE))
     Ad = np.empty((N, N_STATE, N_STATE))
@@ -151,7 +157,7 @@ def rollout_sensitivity(x0, U, dt, params: HelicopterParams, wind_ned=None, n_su
     for k, us in enumerate(U.tolist()):
         Saug = _fresh_saug()
         for _ in range(n_sub):
-            xs = _rk4_ref(xs, us, h, pars, wind, Saug, Jbuf)
+            xs = _rk4_ref(xs, us, h, pars, wind, Saug, Jbuf, bias)
         X[k + 1] = xs
         Ad[k] = Saug[:NX, :NX]
         Bd[k] = Saug[:NX, NX:]

@@ -29,7 +29,12 @@ A_i S_i in a different order than numpy's matmul: equal to round-off).
 Calling convention (arrays float64): ``x`` (12,) and ``u`` (4,) as in
 :class:`~noe.vehicle.State` / :class:`~noe.vehicle.Control`; ``h`` step (s);
 ``pars`` a :class:`KernelParams` (``HelicopterParams.packed``); ``wind`` a
-3-tuple of floats, constant wind in NED (m/s) — ``ZERO_WIND`` for calm air.
+3-tuple of floats, constant wind in NED (m/s) — ``ZERO_WIND`` for calm air;
+``bias`` (last, optional) a 3-tuple of floats, the input-disturbance acceleration in
+NED (m/s², :mod:`noe.vehicle.dynamics`) — ``ZERO_BIAS`` (the default) for none, which
+leaves every result bit for bit as before the argument existed.  numba compiles
+a call without ``bias`` and one with it as two specialisations; the MPC always
+passes it (and compiles that one in its constructor).
 
 numba caches compiled code in ``__pycache__`` but does not notice edits to a
 *callee*: after changing ``dynamics.py`` or this file, delete the ``*.nbi`` /
@@ -47,7 +52,7 @@ except ImportError as exc:  # numba is a declared dependency: say how to get it
     ) from exc
 import numpy as np
 
-from noe.vehicle.dynamics import ZERO_WIND, _f_core, _jac_core
+from noe.vehicle.dynamics import ZERO_BIAS, ZERO_WIND, _f_core, _jac_core
 from noe.vehicle.params import (
     NU,
     NX,
@@ -72,14 +77,14 @@ from noe.vehicle.params import (
 )
 
 f = numba.njit(cache=True)(_f_core)
-"""``f(x, u, pars, wind)`` → ẋ as a 12-tuple of floats (units of x per second)."""
+"""``f(x, u, pars, wind[, bias])`` → ẋ as a 12-tuple of floats (units of x per second)."""
 
 jac = numba.njit(cache=True)(_jac_core)
-"""``jac(x, u, pars, wind, J)``: writes [∂f/∂x | ∂f/∂u] into J (12 × 16), which must be zero on entry."""
+"""``jac(x, u, pars, wind, J[, bias])``: writes [∂f/∂x | ∂f/∂u] into J (12 × 16), which must be zero on entry."""
 
 
 @numba.njit(cache=True)
-def rk4_step(x, u, h, pars, wind, out):
+def rk4_step(x, u, h, pars, wind, out, bias=ZERO_BIAS):
     """Write into ``out`` (12,) the state one RK4 step of ``h`` s after ``x`` under constant ``u``.
 
     ``out`` may be ``x`` (updated in place)."""
@@ -95,7 +100,7 @@ def rk4_step(x, u, h, pars, wind, out):
             c = h if stage == 3 else h2
             for i in range(NX):
                 xk[i] = x[i] + c * k[stage - 1, i]
-        fk = f(xk, u, pars, wind)
+        fk = f(xk, u, pars, wind, bias)
         for i in range(NX):
             k[stage, i] = fk[i]
     for i in range(NX):
@@ -103,7 +108,7 @@ def rk4_step(x, u, h, pars, wind, out):
 
 
 @numba.njit(cache=True)
-def rk4_sens_step(x, u, h, pars, wind, out, S):
+def rk4_sens_step(x, u, h, pars, wind, out, S, bias=ZERO_BIAS):
     """Write into ``out`` (12,) the RK4 step of ``h`` s from ``x`` and advance ``S`` (12 × 16) in place.
 
     On entry S = ∂x/∂(x₀, u), on return S = ∂out/∂(x₀, u) (see the module
@@ -128,11 +133,11 @@ def rk4_sens_step(x, u, h, pars, wind, out, S):
                 xk[i] = x[i] + c * k[stage - 1, i]
                 for j in range(NXU):
                     Sk[i, j] = S[i, j] + c * K[stage - 1, i, j]
-        fk = f(xk, u, pars, wind)
+        fk = f(xk, u, pars, wind, bias)
         for i in range(NX):
             k[stage, i] = fk[i]
         J[:, :] = 0.0
-        jac(xk, u, pars, wind, J)
+        jac(xk, u, pars, wind, J, bias)
         # K_i = A_i Sk + [0 | B_i], row by row over the non-zeros of A_i (about half are zero).
         for i in range(NX):
             for j in range(NX):
@@ -151,7 +156,7 @@ def rk4_sens_step(x, u, h, pars, wind, out, S):
 
 
 __all__ = [
-    "f", "jac", "rk4_step", "rk4_sens_step", "KernelParams", "ZERO_WIND",
+    "f", "jac", "rk4_step", "rk4_sens_step", "KernelParams", "ZERO_BIAS", "ZERO_WIND",
     "NX", "NU", "NXU", "X_U", "X_V", "X_W", "X_P", "X_Q", "X_R", "X_PHI", "X_THETA", "X_PSI",
     "X_N", "X_E", "X_D", "U_TMR", "U_THR", "U_THP", "U_TTR",
 ]

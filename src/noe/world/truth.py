@@ -1,7 +1,10 @@
 """A truth plant that is not the MPC's model: other parameters, steady wind, actuator lags.
 
 The MPC predicts with :mod:`noe.vehicle` in calm air with ideal actuators
-(the thesis' setting, README "Known limits").  :class:`TruthPlant` keeps the
+(the thesis' setting, README "Known limits"), plus — by default — a constant
+acceleration it estimates from how the vehicle really moved
+(:mod:`noe.control.disturbance`), which absorbs the steady part of a mass,
+thrust or wind error; a lag is not in its model.  :class:`TruthPlant` keeps the
 interface of :class:`noe.sim.plant.HelicopterPlant` (``step(x, u) -> x_next``,
 one control period ``dt`` with ``u`` held) and the same compiled RK4 kernel
 (:func:`noe.vehicle.kernels.rk4_step`), and differs in three ways, each

@@ -1,0 +1,193 @@
+"""Offset-free tracking: an input-disturbance model in the MPC's prediction and its estimator.
+
+Why.  The MPC predicts with the design vehicle in calm air; the vehicle it flies
+may be heavier or lighter, fly in wind, or have other thrust than the model
+says (``noe.world.TruthPlant``).  Each of these is a force the model does not
+know, and a receding-horizon controller with a wrong model settles where the
+model's prediction is right, not where the vehicle is: a standing altitude
+offset (−0.7 m at +20 % mass) or a standing cross-track drift.  The textbook
+remedy (Pannocchia & Rawlings, "Disturbance models for offset-free
+model-predictive control", AIChE J. 49(2), 2003; Maeder, Borrelli & Morari,
+"Linear offset-free model predictive control", Automatica 45(10), 2009) is to
+augment the model with a constant disturbance, estimate it from the measured
+state, and predict with the estimate.
+
+The disturbance model.  A constant acceleration d̂ (3, NED, m/s²) added to the
+translational dynamics, ẍ_ned = f(x, u) + d̂ (``bias`` in
+:mod:`noe.vehicle.dynamics`, threaded through every RK4 kernel and the
+prediction).  An acceleration in NED is the "input disturbance" of this
+airframe: every one of the mismatches above is, to first order, an unmodelled
+force — a mass error scales the rotor forces (an error along the thrust, i.e.
+mostly vertical), wind changes the drag (mostly along the wind).  Three
+components for three translational degrees of freedom: with full-state
+measurement the augmented system is detectable (the condition of Pannocchia &
+Rawlings, n_d ≤ n_y) and each component is seen directly in the velocity.
+
+The estimator (:class:`DisturbanceEstimator`).  The textbook observer of the
+augmented model with full-state measurement, run at the control rate and
+applied once per update: at every control step k of an update the MPC sees the
+measured state x_k and applies u_k (``BasisMPC.actuate``: under the inner loop
+u_k includes the feedback on the *measured* state, so this is the control the
+plan really delivered); both are recorded.  At the next update the model, with
+the estimate in force, predicts each step from its measured state,
+x̂_{k+1} = F(x_k, u_k, d̂) (the compiled RK4 step the plant flies, the control
+saturated as the plant does), and the velocity residuals
+Δv_k = v_ned(x_{k+1}) − v_ned(x̂_{k+1}) summed over the N_U steps of the
+update period T = N_U·dt are, to first order, (d − d̂)·T.  The estimate is
+filtered toward them:
+
+    d̂ ← d̂ + L · Σ_k Δv_k / T,     then |d̂| ≤ D_MAX (the vector scaled back),
+
+a first-order filter d̂_{i+1} − d = (1 − L)(d̂_i − d) for a constant d: time
+constant −T / ln(1 − L).  With no mismatch each one-step prediction is the
+plant's own arithmetic (the same compiled step, the same state and control),
+so Δv = 0 exactly and d̂ stays exactly zero: a nominal flight is the same to
+the bit.
+
+Why one-step predictions and not one N_U-step replay of the update from its
+first state: over 0.5 s an attitude difference between model and vehicle
+(what an actuator lag makes) grows through the attitude's double integrator
+and shows in the velocity as a large transient force, which the estimate then
+chases.  Measured on Mt. Adams with the 0.2 s lag on all four actuators: the
+N_U-step replay crashed 3 of 4 lag flights at L = 0.15 and left a spurious
+|d̂| ≈ 0.13 m/s² at L = 0.1; the one-step form flies all of them at 0.15 and
+ends with d̂ = 0 (to 1e-3) for the lag alone.
+
+Gain and limit (``GAIN``, ``LIMIT_MPS2``): see their docstrings.
+
+Where it lives: a class of its own, used by :class:`noe.control.mpc.BasisMPC`
+(``MPCConfig.disturbance = "estimate" | "off"``), because the estimator is not
+part of the QP — it needs only the model, the controls applied and the measured
+states — so it is tested alone (closed-form cases in
+``tests/control/test_disturbance.py``) and any controller predicting with
+:mod:`noe.vehicle` (StandardMPC inherits it) can carry one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from noe.vehicle import HelicopterParams, State
+from noe.vehicle.kernels import NU, ZERO_BIAS, ZERO_WIND, rk4_step
+from noe.vehicle.trim import body_to_ned
+
+DISTURBANCE_FORMS = ("estimate", "off")
+"""``MPCConfig.disturbance``: "estimate" (offset-free: predict with the estimated input disturbance,
+noe's default) or "off" (the thesis: the model as designed)."""
+
+GAIN = 0.1
+"""L, the share of the measured acceleration residual taken per update (—).  At N_U·dt = 0.5 s the
+filter's time constant is −0.5 s / ln(0.9) = 4.7 s.  Measured (flat terrain, 10 m/s, +20 % mass from
+the design trim; tests/control/test_disturbance.py): the AGL error, −0.64 m at 2 s, is −0.11 m at
+10 s, −0.05 m at 15 s and −0.016 m standing (without the estimate −0.73 m standing); the estimate is
+88 % of the deficit at 10 s.  Why not faster: the 0.2 s first-order lag on all four actuators (not in
+the model) leaves a residual at every change of command — a transient ∝ the command's rate, not a
+disturbance — and the estimate integrating it closes a loop through the pitch dynamics that
+oscillates with growing amplitude at L = 0.2 (ground collision at 484 s on Mt. Adams at 10 kts) and
+L = 0.3 (at 112 s); L = 0.15 flies every lag flight, L = 0.1 keeps a factor 2 to the measured
+instability.  A residual's white noise σ reaches the estimate attenuated to σ·sqrt(L / (2 − L)) = 0.23 σ."""
+
+LIMIT_MPS2 = 0.5 * 9.80665
+"""D_MAX (m/s²): the largest estimate magnitude, 0.5 g — 2.5 times the +20 % mass deficit
+((s − 1) g = 1.96 m/s²) and ~13 times the drag change of a 10 m/s crosswind (0.37 m/s² at 10 m/s
+ground speed); beyond it the model is not "nearly right" and a bias would hide a fault rather than
+remove an offset."""
+
+
+def velocity_ned(x: np.ndarray) -> np.ndarray:
+    """Ground velocity (3, NED, m/s) of state x: R_bn V."""
+    return body_to_ned(x[State.PHI], x[State.THETA], x[State.PSI]) @ x[[State.U, State.V, State.W]]
+
+
+class DisturbanceEstimator:
+    """d̂ (NED, m/s²) from the velocity residual of the model over each update period (module docstring).
+
+    Use, per controller update at measured state x: :meth:`update` (x) with the window of the previous
+    update, then predict with :attr:`bias`; after a successful update :meth:`start` (x); at every control
+    step of that update :meth:`record` (u) the control applied.  ``dt`` (s) the control period,
+    ``update_steps`` N_U, ``gain`` L (—), ``limit_mps2`` D_MAX.
+    """
+
+    def __init__(self, params: HelicopterParams, dt: float, update_steps: int, gain: float = GAIN,
+                 limit_mps2: float = LIMIT_MPS2):
+        if not 0.0 < gain <= 1.0:
+            raise ValueError(f"the estimator gain must be in (0, 1], got {gain}")
+        if not limit_mps2 > 0.0:
+            raise ValueError(f"the estimate limit must be positive, got {limit_mps2} m/s²")
+        self.pars = params.packed
+        self.u_min, self.u_max = params.u_min, params.u_max
+        self.dt = float(dt)
+        self.update_steps = int(update_steps)
+        self.gain = float(gain)
+        self.limit = float(limit_mps2)
+        self.estimate = np.zeros(3)
+        self.residual = np.full(3, np.nan)  # the last acceleration residual Δv / T (m/s²), NaN before one
+        self._open = False
+        self._states: list[np.ndarray] = []  # measured states at the control steps of the open window
+        self._applied: list[np.ndarray] = []  # the controls applied from them
+
+    @property
+    def bias(self) -> tuple[float, float, float]:
+        """The estimate as the kernels take it (3 floats, NED, m/s²)."""
+        return (float(self.estimate[0]), float(self.estimate[1]), float(self.estimate[2]))
+
+    def reset(self) -> None:
+        """Forget the estimate and the open window."""
+        self.estimate = np.zeros(3)
+        self.residual = np.full(3, np.nan)
+        self.forget()
+
+    def forget(self) -> None:
+        """Close the open window without using it."""
+        self._open, self._states, self._applied = False, [], []
+
+    def start(self) -> None:
+        """Open a window: the (state, control) pairs of the control steps from now on are recorded."""
+        self._open, self._states, self._applied = True, [], []
+
+    def record(self, x: np.ndarray, u: np.ndarray) -> None:
+        """The measured state x (12,) at a control step of the open window and the control u (4,)
+        applied from it for one control period."""
+        if self._open:
+            self._states.append(np.array(x, dtype=float))
+            self._applied.append(np.array(u, dtype=float))
+
+    def step_prediction(self, x: np.ndarray, u: np.ndarray, bias=None) -> np.ndarray:
+        """The model's state one control period after the measured state x under the control u (held,
+        saturated as the plant does) and the bias (default: the current estimate) — the compiled RK4
+        step the plant flies."""
+        out = np.array(x, dtype=float)
+        b = self.bias if bias is None else tuple(float(v) for v in bias)
+        rk4_step(out, np.clip(u, self.u_min, self.u_max), self.dt, self.pars, ZERO_WIND, out, b)
+        return out
+
+    def update(self, x: np.ndarray) -> np.ndarray | None:
+        """Take the open window's residual, ending at the measured state x, into the estimate; the
+        residual acceleration (3, m/s²), or None when no complete window was open (first update, a
+        failed or supervised one).  The window is closed either way."""
+        states, applied = self._states, self._applied
+        complete = self._open and len(applied) == self.update_steps
+        self.forget()
+        if not complete:
+            return None
+        after = states[1:] + [np.asarray(x, dtype=float)]
+        dv = np.zeros(3)
+        for x_k, u_k, x_next in zip(states, applied, after):
+            x_hat = self.step_prediction(x_k, u_k)
+            dv += velocity_ned(x_next) - velocity_ned(x_hat)
+        if not np.all(np.isfinite(dv)):
+            return None
+        residual = dv / (len(applied) * self.dt)
+        d = self.estimate + self.gain * residual
+        norm = float(np.linalg.norm(d))
+        if norm > self.limit:
+            d *= self.limit / norm
+        self.estimate, self.residual = d, residual
+        return residual
+
+    def warm_up(self, x: np.ndarray) -> None:
+        """Compile (or load) the kernel specialisation :meth:`predicted` calls; no state changes."""
+        self.step_prediction(x, np.zeros(NU), ZERO_BIAS)
+
+
+__all__ = ["DISTURBANCE_FORMS", "GAIN", "LIMIT_MPS2", "DisturbanceEstimator", "velocity_ned"]
