@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from noe.bench.machine import solver_output_discarded
-from noe.control.mpc import PROFILE_STAGES, BasisMPC, StandardMPC
+from noe.control.mpc import PROFILE_STAGES, THESIS_FORM, BasisMPC, StandardMPC
 from noe.control.qp import QPSolver, make_solver
 from noe.sim.metrics import stats
 
@@ -100,12 +100,13 @@ def prepare(scenario: Path = DEFAULT_SCENARIO):
 
 def fly(prepared, kind: str = "basis", solver: str | QPSolver = "daqp", prediction: str = "compiled",
         seconds: float = 60.0, label: str = "", keep_inputs: bool = False, record_qps: int = 0,
-        inner_loop: str | None = None) -> Flight:
+        form: str | None = None) -> Flight:
     """Fly the prepared scenario for ``seconds`` of simulated time with one MPC form; time it.
 
     ``kind``: "basis", "standard" or "multistage" (the standard MPC's QP in sparse form, PIQP);
-    ``inner_loop``: the MPC's form — default: the scenario's for "basis", the thesis' open-loop
-    form ("off") for the standard MPC, whose Table 4-2 comparison it serves;
+    ``form``: "scenario" (the scenario's MPC settings) or "thesis" (``THESIS_FORM`` over them:
+    open-loop plan, basis as sampled, no disturbance estimate) — default: the scenario's for
+    "basis", the thesis' for the standard MPC, whose Table 4-2 comparison it serves;
     ``keep_inputs`` keeps every update's (state, initial plan, reference) on ``flight.controller.inputs``;
     ``record_qps`` keeps the first that many QPs on ``flight.controller.inner.solver.problems``."""
     from noe.sim import run_closed_loop
@@ -115,8 +116,8 @@ def fly(prepared, kind: str = "basis", solver: str | QPSolver = "daqp", predicti
     qp = make_solver(solver) if isinstance(solver, str) else solver
     if record_qps:
         qp = RecordingSolver(qp, keep=record_qps)
-    form = inner_loop or (prepared.mpc.inner_loop if kind == "basis" else "off")
-    cfg = replace(prepared.mpc, inner_loop=form, prediction=prediction)
+    form = form or ("scenario" if kind == "basis" else "thesis")
+    cfg = replace(prepared.mpc, prediction=prediction, **(THESIS_FORM if form == "thesis" else {}))
     if kind == "multistage":  # the standard MPC's QP in sparse multistage form (PIQP); no dense adapter
         from noe.control.multistage import MultistageMPC
 
@@ -133,7 +134,7 @@ def fly(prepared, kind: str = "basis", solver: str | QPSolver = "daqp", predicti
     profile = {s: stats([i.profile[s] * 1e3 for i in ok]) for s in PROFILE_STAGES}
     name = "piqp-sparse" if kind == "multistage" else (solver if isinstance(solver, str) else solver.name)
     return Flight(
-        label=label or f"{kind}/{name}/{prediction}" + ("" if form == "off" else f"/{form}"),
+        label=label or f"{kind}/{name}/{prediction}" + ("" if form == "thesis" else f"/{cfg.inner_loop}"),
         status=result.status.value, updates=len(ctrl.infos), sim_time_s=float(result.t[-1]), wall_s=wall,
         iteration_ms=stats(result.mpc["iteration_ms"]), qp_ms=stats(result.mpc["qp_ms"]), profile_ms=profile,
         agl_error_mean_abs_m=float(result.summary["agl_error_mean_abs_m"]), controller=ctrl,

@@ -100,8 +100,8 @@ def markdown(fig: dict) -> str:
                     align="lrrrrr")]
     ratio = fig.get("basis_over_open_loop_iteration")
     if ratio:
-        out += ["", f"Basis-function MPC in noe's form (inner loop `{fig['basis_mpc_form']}`) against the thesis' "
-                    f"open-loop form on the same flight, this run: "
+        out += ["", f"Basis-function MPC in noe's form (inner loop `{fig['basis_mpc_form']}`, disturbance estimate) "
+                    "against the thesis' form (open-loop, basis as sampled, no estimate) on the same flight, this run: "
                     f"{fig['basis_mpc_iteration_ms']['median']:.3g} vs "
                     f"{fig['basis_open_loop_iteration_ms']['median']:.3g} ms per update median "
                     f"(**{ratio:.2f}×**)."]

@@ -31,7 +31,7 @@ def run(scenario: Path = DEFAULT_SCENARIO, quick: bool = False, seconds: float |
     say(f"basis-function MPC, {seconds:g} s")
     basis = fly(prepared, "basis", seconds=seconds, record_qps=40 if quick else 200)
     say(f"basis-function MPC in the thesis' open-loop form, {seconds:g} s")
-    basis_open = fly(prepared, "basis", seconds=seconds, inner_loop="off")
+    basis_open = fly(prepared, "basis", seconds=seconds, form="thesis")
     say(f"standard MPC, {standard_seconds:g} s")
     standard = fly(prepared, "standard", seconds=standard_seconds, record_qps=3 if quick else 40)
     multistage = None
