@@ -101,6 +101,11 @@ def _kernel_inner(x0, V0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_li
     N = V0.shape[0]
     n_alpha = M.shape[1]
     nz = z_index.shape[0]
+    fed = np.zeros(NU, dtype=np.bool_)  # channels the inner loop feeds back into
+    for c in range(NU):
+        for z in range(nz):
+            if K[c, z] != 0.0:
+                fed[c] = True
     for i in range(NX):
         X[0, i] = x0[i]
     for i in range(NX):
@@ -119,16 +124,20 @@ def _kernel_inner(x0, V0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_li
             Sa[i, i] = 1.0
         rk4_sens_step(X[k], U[k], h, pars, wind, X[k + 1], Sa, bias)
         live = n_live[k]
-        # --- W_k = G_k − K E M_k on the live columns (permuted order) ---------
+        # --- W_k = G_k − K E M_k on the live columns (permuted order); zero gains skipped -------
         for c in range(NU):
             for j in range(live):
-                acc = 0.0
-                for z in range(nz):
-                    acc -= K[c, z] * M[z_index[z], j]
-                Wk[c, j] = acc
+                Wk[c, j] = 0.0
+            for z in range(nz):
+                kz = K[c, z]
+                if kz != 0.0:
+                    row = z_index[z]
+                    for j in range(live):
+                        Wk[c, j] -= kz * M[row, j]
         for p in range(g_ptr[k], g_ptr[k + 1]):
             Wk[g_row[p], g_col[p]] += g_val[p]
-        # --- M_{k+1} = A_k M_k + B_k W_k ---------------------------------------
+        # --- M_{k+1} = A_k M_k + B_k W_k: dense over the fed-back channels, sparse (G_k's
+        # non-zeros) over the channels the inner loop does not touch (their W_k row is G_k's) ---
         for i in range(NX):
             for j in range(live):
                 Mn[i, j] = 0.0
@@ -139,9 +148,16 @@ def _kernel_inner(x0, V0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_li
                         Mn[i, j] += a * M[m, j]
             for c in range(NU):
                 b = Sa[i, NX + c]
-                if b != 0.0:
+                if b != 0.0 and fed[c]:
                     for j in range(live):
                         Mn[i, j] += b * Wk[c, j]
+        for p in range(g_ptr[k], g_ptr[k + 1]):
+            c = g_row[p]
+            if not fed[c]:
+                j = g_col[p]
+                v = g_val[p]
+                for i in range(NX):
+                    Mn[i, j] += Sa[i, NX + c] * v
         for i in range(NX):
             for j in range(live):
                 M[i, j] = Mn[i, j]
