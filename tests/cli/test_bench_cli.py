@@ -119,3 +119,25 @@ def test_bench_report_counts_in_words():
     text = report(fig)
     assert "1 update," in text and "over 1 update (" in text
     assert " 1 updates" not in text
+
+
+def test_the_equations_run_with_only_the_math_functions_the_casadi_peer_supplies():
+    """The CasADi peer re-executes noe.vehicle.dynamics.equations with a `math` shim holding sin, cos,
+    sqrt and tan only (noe.bench.peers.casadi_dynamics); here the shim holds the real functions, so the
+    result must equal the equations' own to the bit, and any other math function the equations start
+    to use fails this test instead of the peer at bench time."""
+    import math
+    import types
+
+    import numpy as np
+
+    from noe.vehicle import HelicopterParams, trim_forward
+    from noe.vehicle.dynamics import ZERO_BIAS, equations
+
+    shim = types.SimpleNamespace(sin=math.sin, cos=math.cos, sqrt=math.sqrt, tan=math.tan)
+    again = types.FunctionType(equations.__code__, {**equations.__globals__, "math": shim}, "equations_shim")
+    params = HelicopterParams()
+    x, u = trim_forward(12.0, 0.4, params)
+    x = list(np.asarray(x) + np.linspace(-0.05, 0.05, 12))
+    wind = (1.0, -2.0, 0.3)
+    assert again(x, list(u), params.packed, wind, ZERO_BIAS) == equations(x, list(u), params.packed, wind, ZERO_BIAS)

@@ -9,7 +9,7 @@ reference, update rate) and solve, at every update, the *nonlinear* problem
     s.t. x_{k+1} = RK4(x_k, u_k)  (k = 0 … N_P − 1),  u_min ≤ u_k ≤ u_max,
          h_k ≥ T(n₀_k, e₀_k) + ∇T·(n_k − n₀_k, e_k − e₀_k) + margin
 
-with the helicopter equations of ``noe.vehicle.dynamics._f_core`` evaluated on
+with the helicopter equations of ``noe.vehicle.dynamics.equations`` evaluated on
 CasADi symbols (the same source, with ``math`` swapped for CasADi's functions),
 the cost weights, horizon (N_P = 201 at 20 Hz) and the floor linearised about
 the previous solution's positions exactly as our MPC does (FloorForm.PREDICTED):
@@ -47,7 +47,7 @@ from noe.control.qp import QPStatus
 from noe.guidance.reference import Output
 from noe.sim.metrics import stats
 from noe.units import wrap_angle
-from noe.vehicle.dynamics import _f_core
+from noe.vehicle.dynamics import equations
 from noe.vehicle.params import State
 
 
@@ -67,7 +67,7 @@ def quiet_peer_setup():
 def casadi_dynamics(ca, params):
     """(f, F): CasADi functions ẋ = f(x, u) (the project's equations) and one RK4 step F(x, u, dt)."""
     shim = types.SimpleNamespace(sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt, tan=ca.tan)
-    f_sym = types.FunctionType(_f_core.__code__, {**_f_core.__globals__, "math": shim}, "_f_core_casadi")
+    f_sym = types.FunctionType(equations.__code__, {**equations.__globals__, "math": shim}, "equations_casadi")
     x, u, h = ca.SX.sym("x", 12), ca.SX.sym("u", 4), ca.SX.sym("h")
     pars = params.packed  # the equations' parameters as floats, by name (KernelParams)
 

@@ -405,6 +405,12 @@ def _bias_tuple(bias_ned):
     return tuple(_as_list(bias_ned, 3, "bias_ned"))
 
 
+equations = _f_core
+"""The equations of motion as one scalar-``math`` function, ``equations(x, u, pars, wind, bias)`` → ẋ
+(a 12-tuple): the function the compiled kernel compiles, public for code that must evaluate the very
+same arithmetic in another system (the CasADi peer of ``noe bench`` re-executes it symbolically)."""
+
+
 def dynamics(x, u, params: HelicopterParams, wind_ned=None, bias_ned=None) -> np.ndarray:
     """State derivative ẋ = f(x, u) (units of x per second), shape (12,).
 
