@@ -179,3 +179,14 @@ def test_a_binary_scenario_file_and_an_update_period_off_the_control_grid_are_re
                    "[mpc]\nupdate_period_s = 0.33\n")
     assert "whole number (≥ 1) of control periods" in one_error_line(invoke(str(odd), "--out", str(tmp_path / "b"),
                                                                             "--no-plots"))
+
+
+def test_a_log_gets_a_progress_line_every_tenth_of_the_route(tmp_path):
+    """CliRunner's stderr is not a terminal: the flight prints periodic one-line progress instead of a bar."""
+    result = CliRunner().invoke(cli, ["fly", "--start", DEMO_START, "--goal", SHORT_GOAL, "--out",
+                                      str(tmp_path / "run"), "--no-plots"])
+    assert result.exit_code == 0, result.output
+    lines = [line for line in result.output.splitlines() if line.startswith("flying: ")]
+    assert 5 <= len(lines) <= 10 and "% of the route" in lines[0] and "s to go" in lines[0], lines
+    shares = [int(line.split("flying: ")[1].split("%")[0]) for line in lines]
+    assert shares == sorted(shares) and shares[-1] >= 90

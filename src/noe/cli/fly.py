@@ -7,6 +7,7 @@ then nothing is written).
 
 from __future__ import annotations
 
+import time
 from importlib import resources
 from pathlib import Path
 
@@ -94,6 +95,26 @@ def flight_inputs(scenario: Scenario, prepared=None) -> list[str]:
     return [i for i in items if i]
 
 
+class LogProgress:
+    """``progress(fraction)`` for a stderr that is not a terminal: a line at every further tenth of the
+    route with the elapsed and the estimated remaining wall time."""
+
+    def __init__(self, console: Console, step: float = 0.1):
+        self.console, self.step = console, step
+        self.next = step
+        self.t0 = time.perf_counter()
+
+    def __call__(self, fraction: float) -> None:
+        if fraction < self.next:
+            return
+        elapsed = time.perf_counter() - self.t0
+        remaining = elapsed * (1.0 - fraction) / max(fraction, 1e-9)
+        self.console.print(f"flying: {100 * fraction:.0f}% of the route, {elapsed:.0f} s elapsed, "
+                           f"≈ {remaining:.0f} s to go", soft_wrap=True)
+        while self.next <= fraction:
+            self.next += self.step
+
+
 def summary_table(result) -> Table:
     """The end-of-flight table."""
     s = result.summary
@@ -174,11 +195,14 @@ def fly(scenario_file, dem, start, goal, speed_kts, agl_m, horizon_s, basis, sol
         for note in prepared.notes:
             console.print(f"note: {note}", soft_wrap=True)
         console.print(estimate(prepared), soft_wrap=True)
-        with Progress(TextColumn("flying"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                      TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console,
-                      transient=True) as bar:
-            task = bar.add_task("fly", total=1.0)
-            result = fly_prepared(prepared, progress=lambda f: bar.update(task, completed=f))
+        if console.is_terminal or quiet:
+            with Progress(TextColumn("flying"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                          TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console,
+                          transient=True) as bar:
+                task = bar.add_task("fly", total=1.0)
+                result = fly_prepared(prepared, progress=lambda f: bar.update(task, completed=f))
+        else:  # a log, not a terminal: one line every tenth of the route, so the log shows life
+            result = fly_prepared(prepared, progress=LogProgress(console))
         result.write_files(folder.staging)
         if plots:
             from noe.plots import save_flight_figures
