@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import hashlib
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -280,9 +281,28 @@ def save(fig, path: Path) -> str:
     return path.name
 
 
+STUDY_CODE_EXCLUDE = ("cli", "bench", "plots")
+"""Packages of src/noe whose code does not change what a study flies (the studies' own code does)."""
+
+
+@functools.lru_cache(maxsize=4)
+def code_fingerprint(exclude: tuple[str, ...] = STUDY_CODE_EXCLUDE) -> str:
+    """sha256 (12 hex) of every .py under src/noe outside the ``exclude`` packages."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*.py")):
+        rel = p.relative_to(root)
+        if rel.parts[0] in exclude:
+            continue
+        h.update(str(rel).encode() + b"\0" + p.read_bytes())
+    return h.hexdigest()[:12]
+
+
 def cache_dir(out_dir: Path, name: str, quick: bool) -> Path:
-    """Where a study's finished flights live (resumable sweeps); not part of the report."""
-    return out_dir / ".cache" / (name + ("-quick" if quick else ""))
+    """Where a study's finished flights live (resumable sweeps; not part of the report), one folder
+    per version of the flight code: a study re-run after a code change flies again instead of
+    reusing flights of the old code."""
+    return out_dir / ".cache" / (name + ("-quick" if quick else "")) / code_fingerprint()
 
 
 def kts(v_mps: float) -> float:

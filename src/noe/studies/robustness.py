@@ -54,7 +54,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import hashlib
 import json
 import math
 import subprocess
@@ -420,17 +419,9 @@ def steepest_lines(count: int = 3, length_m: float = RAINIER_LINE_M, radius_m: f
 FLIGHT_CODE_EXCLUDE = ("cli", "bench", "plots", "studies")
 
 
-@functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
     """sha256 (12 hex) of the flight code: every .py under src/noe but the CLI, benchmarks, plots and studies."""
-    root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256()
-    for p in sorted(root.rglob("*.py")):
-        rel = p.relative_to(root)
-        if rel.parts[0] in FLIGHT_CODE_EXCLUDE:
-            continue
-        h.update(str(rel).encode() + b"\0" + p.read_bytes())
-    return h.hexdigest()[:12]
+    return common.code_fingerprint(FLIGHT_CODE_EXCLUDE)
 
 
 def mpc_overrides(cfg, overrides: dict):
