@@ -13,6 +13,15 @@ from noe.vehicle import HelicopterParams
 from noe.vehicle.kernels import NU, NX, ZERO_WIND, rk4_step
 
 
+def step_inputs(x, u, params: HelicopterParams) -> tuple[np.ndarray, np.ndarray]:
+    """(x as a new float array the kernel may step in place, u saturated to the limits), shapes checked."""
+    u = np.clip(np.asarray(u, dtype=float), params.u_min, params.u_max)
+    x = np.array(x, dtype=float)
+    if x.shape != (NX,) or u.shape != (NU,):
+        raise ValueError(f"x must have shape ({NX},) and u ({NU},), got {x.shape} and {u.shape}")
+    return x, u
+
+
 class HelicopterPlant:
     """The generic helicopter integrated with RK4 (``n_sub`` sub-steps per control period, dt in s).
 
@@ -31,10 +40,7 @@ class HelicopterPlant:
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """State after one control period with ``u`` held (zero-order hold), saturated to limits; a new array."""
-        u = np.clip(np.asarray(u, dtype=float), self.params.u_min, self.params.u_max)
-        x = np.array(x, dtype=float)  # the kernel steps it in place
-        if x.shape != (NX,) or u.shape != (NU,):
-            raise ValueError(f"x must have shape ({NX},) and u ({NU},), got {x.shape} and {u.shape}")
+        x, u = step_inputs(x, u, self.params)  # the kernel steps x in place
         h = self.dt / self.n_sub
         for _ in range(self.n_sub):
             rk4_step(x, u, h, self.params.packed, self._wind, x)

@@ -55,8 +55,9 @@ from dataclasses import replace
 import numpy as np
 
 from noe.errors import ConfigError
+from noe.sim.plant import step_inputs
 from noe.vehicle import Control, HelicopterParams
-from noe.vehicle.kernels import NU, NX, ZERO_WIND, f, rk4_step
+from noe.vehicle.kernels import NU, ZERO_WIND, f, rk4_step
 
 
 def mass_scaled(params: HelicopterParams, scale: float) -> tuple[HelicopterParams, np.ndarray]:
@@ -149,10 +150,7 @@ class TruthPlant:
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """State after one control period with the command ``u`` held (zero-order hold); a new array."""
-        u = np.clip(np.asarray(u, dtype=float), self.params.u_min, self.params.u_max)
-        x = np.array(x, dtype=float)  # the kernel steps it in place
-        if x.shape != (NX,) or u.shape != (NU,):
-            raise ValueError(f"x must have shape ({NX},) and u ({NU},), got {x.shape} and {u.shape}")
+        x, u = step_inputs(x, u, self.params)  # the kernel steps x in place
         h = self.dt / self.n_sub
         pars = self.params.packed
         if self.tau_s is None:
