@@ -377,3 +377,48 @@ def test_cg_offset_the_moment_estimate_is_the_cg_moment_and_the_sawtooth_goes():
     r_force, saw_force = fly("estimate")
     assert r_force.summary["moment_disturbance_radps2"]["max_norm"] == 0.0
     assert saw_force > 100.0 * saw
+
+
+def test_settle_finds_the_steady_window_fixed_point():
+    """``settle`` at a state x and control u the model does not hold (here 10 % more thrust than the trim
+    and a 2° pitch cyclic): afterwards the model's one-step prediction with the estimate keeps x's NED
+    velocity to 1e-12 m/s — an :meth:`update` over a window of that steady flight would take nothing more.
+    The moment part (when on) keeps the rates likewise."""
+    x, u = (np.array(a) for a in trim_forward(10.0, 0.3, P))
+    u = u * np.array([1.1, 1.0, 1.0, 1.0]) + np.array([0.0, 0.0, math.radians(2.0), 0.0])
+    for moment_gain in (0.0, 0.1):
+        est = DisturbanceEstimator(P, DT, 10, moment_gain=moment_gain)
+        est.settle(x, u)
+        x_hat = est.step_prediction(x, u)
+        np.testing.assert_allclose(velocity_ned(x_hat), velocity_ned(x), rtol=0, atol=1e-12)
+        assert np.linalg.norm(est.estimate) > 0.5  # the thrust excess: ~1 m/s² up
+        if moment_gain:
+            np.testing.assert_allclose(x_hat[State.P:State.R + 1], 0.0, rtol=0, atol=1e-12)
+        else:
+            assert np.all(est.moment == 0.0)
+
+
+def test_own_trim_start_begins_with_the_estimate_settled_and_no_transient():
+    """Mass × 1.2 started in its own trim (``plant_start="own_trim"``): the first update already predicts with
+    d̂ = (s − 1) g downward (the closed form of the heavier-vehicle test above, to 1e-6 m/s²) and the flight
+    has no start transient: max |AGL error| < 0.1 m (measured 0.061 m: the thrust's re-planning sawtooth at
+    the update rate, the control weight pulling each plan toward the design trim) where the model-trim
+    start's is the step's −0.66 m (> 0.5 m asked)."""
+    s = 1.2
+
+    def fly(start):
+        plant = TruthPlant.mismatched(P, DT, mass_scale=s)
+        r = run_closed_loop(Flat(0.0), ROUTE, MPCConfig(disturbance="estimate"), P, plant=plant, plant_start=start)
+        assert r.status.ok, r.message
+        return r
+
+    r = fly("own_trim")
+    assert r.summary["plant_start"]["form"] == "own_trim"
+    assert r.mpc["dist_d"][0] == pytest.approx((s - 1.0) * G0, abs=1e-6)
+    assert abs(r.mpc["dist_n"][0]) < 1e-6 and abs(r.mpc["dist_e"][0]) < 1e-6
+    _, u_own = trim_forward(ROUTE.speed_mps, ROUTE.heading_rad, TruthPlant.mismatched(P, DT, mass_scale=s).params)
+    assert r.summary["plant_start"]["commands"][0] == pytest.approx(s * u_own[0], rel=1e-9)  # its own trim
+    assert float(np.max(np.abs(r.agl - ROUTE.agl_m))) < 0.1
+    step = fly("model_trim")
+    assert step.summary["plant_start"]["form"] == "model_trim"
+    assert float(np.max(np.abs(step.agl - ROUTE.agl_m))) > 0.5

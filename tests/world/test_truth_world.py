@@ -244,3 +244,67 @@ def test_world_presets():
             assert np.array_equal(x, xs[k + 1])
     with pytest.raises(ConfigError):
         world_preset("stormy", 1)
+
+
+def test_own_trim_of_the_model_vehicle_in_wind_is_trim_forward():
+    """Two methods: :meth:`TruthPlant.trim_at` solves the truth's equations as a black box with a
+    finite-difference Jacobian; :func:`trim_forward` the model's with the analytic one.  For the model's own
+    vehicle in a steady 7 m/s wind (no rotor aerodynamics, CG or lags) they are the same equations: the
+    trims agree to 1e-8 (both residuals < 1e-9)."""
+    wind = (3.0, -6.3, 0.0)
+    x_model, u_model = trim_forward(15.0, 0.7, PARAMS)  # the calm trim: the starting guess
+    x_model[State.N:State.D + 1] = (120.0, -40.0, -30.0)
+    x, u = TruthPlant(PARAMS, DT, wind_ned=wind).trim_at(x_model, u_model)
+    x_ref, u_ref = trim_forward(15.0, 0.7, PARAMS, wind_ned=wind)
+    np.testing.assert_allclose(u, u_ref, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(x[:State.PSI + 1], x_ref[:State.PSI + 1], rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(x[State.N:], x_model[State.N:])  # the position is kept
+    assert abs(u[Control.THETA_R]) > 1e-3 or abs(x[State.PHI]) > 1e-3  # the crosswind did change the trim
+
+
+def test_own_trim_of_a_heavier_vehicle_is_its_parameters_trim_with_thrusts_times_the_mass_ratio():
+    """``mass_scaled``: rotor forces and drag per unit mass × m0/m, gravity not — so the heavier vehicle's
+    steady flight is the trim of its own per-unit-mass parameters (:func:`trim_forward` with the analytic
+    Jacobian, less drag per unit mass: another attitude) with T_MR, T_TR commanded × s; found from the design
+    trim as the guess."""
+    s = 1.15
+    plant = TruthPlant.mismatched(PARAMS, DT, mass_scale=s)
+    x_model, u_model = trim_forward(12.0, -0.4, PARAMS)
+    x, u = plant.trim_at(x_model, u_model)
+    x_ref, u_ref = trim_forward(12.0, -0.4, plant.params)
+    np.testing.assert_allclose(u, u_ref * np.array([s, 1.0, 1.0, s]), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-9)
+    assert abs(x[State.THETA] - x_model[State.THETA]) > 1e-4  # not the design trim's attitude
+
+
+def test_own_trim_of_a_drawn_vehicle_with_everything_flies_steadily():
+    """The moderate preset's vehicle (drawn ±10 %, rotor blow-back and flap lag, CG offset, lags, rate
+    limits, one period of delay) in the preset's sheared mean wind without turbulence, over flat ground: from
+    its own trim with the actuators settled there (``reset(u_T)``), 2 s with u_T held change the body
+    velocity and rates by < 1e-7 and fly the position along the ground velocity.  From the model's trim
+    instead it accelerates at once (> 0.1 m/s² here: the point of the own-trim start)."""
+    atm0, kw = world_preset("moderate", 11, PARAMS, dt=DT)
+    atm = Atmosphere(atm0.wind_20ft_mps, atm0.direction_from_deg, turbulence_w20_mps=0.0, span_m=atm0.span_m)
+    plant = TruthPlant(dt=DT, atmosphere=atm, **kw)
+    x_model, u_model = trim_forward(10.0, math.pi, PARAMS)
+    x_model[State.D] = -6.0
+    x_t, u_t = plant.trim_at(x_model, u_model)
+    assert not np.allclose(u_t, u_model, atol=1e-3)  # another vehicle: other commands
+    plant.reset(u_t)
+    x = x_t.copy()
+    for _ in range(40):
+        x = plant.step(x, u_t)
+    np.testing.assert_allclose(x[:State.R + 1], x_t[:State.R + 1], rtol=0, atol=1e-7)
+    v_ned = np.array([-10.0, 0.0, 0.0])
+    np.testing.assert_allclose(x[State.N:], x_t[State.N:] + 2.0 * v_ned, rtol=0, atol=1e-6)
+    plant.reset(u_model)
+    x = plant.step(x_model, u_model)
+    assert np.linalg.norm(x[:State.W + 1] - x_model[:State.W + 1]) / DT > 0.1
+
+
+def test_own_trim_beyond_the_envelope_is_a_config_error():
+    """A main rotor giving 25 % of the thrust commanded needs T_MR ≈ g / 0.25 = 4 g at 10 m/s: beyond the
+    3.5 g limit — refused with the reason."""
+    x_model, u_model = trim_forward(10.0, 0.0, PARAMS)
+    with pytest.raises(ConfigError, match="outside"):
+        TruthPlant(PARAMS, DT, control_gain=(0.25, 1.0, 1.0, 1.0)).trim_at(x_model, u_model)

@@ -137,6 +137,10 @@ h_R g sin θ_R,max / J_xx, pitch h_R g sin θ_P,max / J_yy, yaw l_T T_TR,max / J
 but a fault, as for D_MAX."""
 
 
+SETTLE_ITERATIONS = 5
+"""Filter steps at gain 1 that :meth:`DisturbanceEstimator.settle` takes to the steady-flight fixed point."""
+
+
 def moment_limits(params: HelicopterParams, share: float = MOMENT_LIMIT_SHARE) -> np.ndarray:
     """M_MAX (3, body rad/s²): ``share`` of the control moment per inertia at hover thrust, per axis."""
     g = params.g
@@ -251,6 +255,24 @@ class DisturbanceEstimator:
                                   self.moment_limit)
         self.residual, self.moment_residual = residual, moment_residual
         return residual
+
+    def settle(self, x: np.ndarray, u: np.ndarray, iterations: int = SETTLE_ITERATIONS) -> None:
+        """Set the estimate to where :meth:`update` converges over steady flight at the measured state x
+        under the control u (a vehicle in its own trim: every step of every window starts at x's velocity
+        and rates and ends at them again).  Each window's residual is then (v(x) − v(F(x, u, d̂))) / dt, the
+        filter's fixed point d̂* zeroes it; ``iterations`` steps of the filter at gain 1 reach it (the
+        residual is linear in d̂ but for the one-step rotation of the attitude: measured 3 iterations to
+        1e-12 m/s²).  The limits apply as in :meth:`update`; the open window is forgotten."""
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        v, w = velocity_ned(x), x[RATES]
+        for _ in range(iterations):
+            x_hat = self.step_prediction(x, u)
+            self.estimate = _limited(self.estimate + (v - velocity_ned(x_hat)) / self.dt, self.limit)
+            if self.moment_gain > 0.0:
+                self.moment = np.clip(self.moment + (w - x_hat[RATES]) / self.dt, -self.moment_limit,
+                                      self.moment_limit)
+        self.forget()
 
     def warm_up(self, x: np.ndarray) -> None:
         """Compile (or load) the kernel specialisation :meth:`predicted` calls; no state changes."""

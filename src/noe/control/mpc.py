@@ -369,6 +369,13 @@ class BasisMPC(OpenLoopCommands):
         if self.estimator is not None:
             self.estimator.reset()
 
+    def settle_disturbance(self, x: np.ndarray, u: np.ndarray) -> None:
+        """Start with the disturbance estimate converged on steady flight at the measured state x under the
+        control u (:meth:`noe.control.disturbance.DisturbanceEstimator.settle`; nothing without an estimate):
+        a flight that begins mid-air in the vehicle's own trim."""
+        if self.estimator is not None:
+            self.estimator.settle(x, u)
+
     @property
     def bias(self) -> tuple[float, ...]:
         """The input disturbance the model predicts with (NED m/s², then body rad/s²: 6 floats; the

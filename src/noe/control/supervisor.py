@@ -353,6 +353,11 @@ class Supervisor:
     def floor(self, ground_m, ref, j):
         return self.inner.floor(ground_m, ref, j)
 
+    def settle_disturbance(self, x, u) -> None:
+        settle = getattr(self.inner, "settle_disturbance", None)
+        if settle is not None:
+            settle(x, u)
+
     def actuate(self, j: int, x: np.ndarray, commands: np.ndarray) -> np.ndarray:
         if self.in_backup:
             return self.backup.control(x)

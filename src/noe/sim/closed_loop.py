@@ -99,6 +99,16 @@ nominal speed at AGL over the start (the thesis' start and noe's default); "on_p
 along the reference's first second, at its flight-path angle, so a route that begins on a slope begins as a
 segment flown mid-mission rather than as a level entry onto the slope (:func:`path_start`)."""
 
+PLANT_STARTS = ("model_trim", "own_trim")
+"""Where a truth plant that is not the model starts (``run_closed_loop(plant_start=…)``, ``[world] start``):
+"model_trim" — in the model's trim state and controls, so a vehicle of other mass, thrust or CG, or in wind, is
+out of trim at t = 0 and the offset-free estimate starts from zero (a step disturbance at the start: the
+robustness study's mismatch flights); "own_trim" — in its own steady flight at the start's ground velocity
+(:meth:`noe.world.TruthPlant.trim_at`: its attitude and commands in the steady wind there, the actuators
+settled) with the controller's disturbance estimate converged on it (``settle_disturbance``): a segment
+flown mid-mission, as the navigation's alignment (noe.world.navigation.ALIGN_S) starts the filter.  A plant
+without ``trim_at`` (the model's own, JSBSim) starts as it always did."""
+
 PATH_START_S = 1.0
 """The stretch of the reference (s of flight) whose mean slope sets the on-path start's flight-path angle."""
 
@@ -367,6 +377,7 @@ def run_closed_loop(
     navigation=None,
     truth: TruthSetup | None = None,
     entry: str = "level",
+    plant_start: str = "model_trim",
 ) -> RunResult:
     """Fly ``route`` over ``terrain``; never raises for a flight outcome.
 
@@ -393,10 +404,13 @@ def run_closed_loop(
     (issue 13): ``terrain`` is then the map, the exit checks, the recorder and the metrics use the
     truth, and its LIDAR (if any) updates its fused map at every update (None: today's loop, the
     map is the truth).  ``entry`` (``ENTRY_FORMS``) the start when ``x0`` is not given: "level" (the
-    thesis') or "on_path" (:func:`path_start`).
+    thesis') or "on_path" (:func:`path_start`); ``plant_start`` (``PLANT_STARTS``) whether a truth plant with
+    its own trim (``plant.trim_at``) starts there, its disturbance estimate settled, or in the model's trim.
     """
     if entry not in ENTRY_FORMS:
         raise ConfigError(f"run_closed_loop: entry must be one of {ENTRY_FORMS}, got {entry!r}")
+    if plant_start not in PLANT_STARTS:
+        raise ConfigError(f"run_closed_loop: plant_start must be one of {PLANT_STARTS}, got {plant_start!r}")
     if controller is not None and (solver is not None or (
             mpc_config is not None and mpc_config != getattr(controller, "config", None))):
         raise ConfigError("run_closed_loop: give a controller, or mpc_config/solver to build one, not both "
@@ -427,6 +441,15 @@ def run_closed_loop(
     u_start = u_trim
     if x0 is None and entry == "on_path":
         x, u_start = path_start(met, route, params, reference, dt)
+    start_note = None
+    own_trim = plant_start == "own_trim" and x0 is None and hasattr(plant, "trim_at")
+    if own_trim:
+        try:
+            x, u_start = plant.trim_at(x, u_start)
+            plant.reset(u_start)
+        except ConfigError as exc:
+            own_trim = False
+            start_note = f"started in the model's trim: {exc}"
     time_limit_s = time_limit_s or default_time_limit(route)
     n_max = int(math.ceil(time_limit_s / dt))
     goal = np.asarray(route.goal_ne, dtype=float)
@@ -439,6 +462,8 @@ def run_closed_loop(
         speed.reset()
     if navigation is not None:
         navigation.reset(0.0, x)
+    if own_trim and hasattr(controller, "settle_disturbance"):
+        controller.settle_disturbance(x if navigation is None else navigation.x_hat, u_start)
     lidar = truth.lidar if truth is not None else None
     fused = truth.fused if truth is not None else None
     clouds, lidar_ms, fuse_ms = [], [], []
@@ -550,6 +575,9 @@ def run_closed_loop(
             rec.sample(t, x, u, ref_row, ground, floor, navigation.x_hat if navigation is not None else None)
 
     result = rec.result(status, message, route, frame, settings, world, obstacles, route.agl_m)
+    if hasattr(plant, "trim_at"):
+        result.summary["plant_start"] = {"form": "own_trim" if own_trim else "model_trim",
+                                         "commands": [float(v) for v in u_start], "note": start_note}
     if speed is not None:
         result.summary["speed_adaptation"] = {"updates_slowed": speed.adapted_updates,
                                               "min_speed_mps": speed.min_commanded}

@@ -247,7 +247,8 @@ def _fly_ablated(prepared, remove):
         time_limit_s=prepared.time_limit_s, settings=prepared.settings, reference=prepared.reference,
         obstacles=prepared.obstacles, supervise=prepared.scenario.sim.supervisor, speed=prepared.speed,
         plant=TruthPlant(dt=dt, atmosphere=atm, **kw),
-        navigation=Navigation(prepared.terrain, dt, perfect=True, params=prepared.params))
+        navigation=Navigation(prepared.terrain, dt, perfect=True, params=prepared.params),
+        entry=prepared.scenario.sim.entry, plant_start=w.start)
 
 
 # ------------------------------------------------------------------------------------------- the study

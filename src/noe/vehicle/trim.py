@@ -204,3 +204,41 @@ def trim_hover(params: HelicopterParams, heading_rad: float = 0.0,
                 and abs(x[State.PHI]) < 1e-9 and abs(x[State.THETA]) < 1e-9):
             raise ConfigError(f"trim_hover: solver found an unexpected hover {x}, {u}")
     return x, u
+
+
+def trim_rates(rates, x_like: np.ndarray, u_like: np.ndarray, u_min: np.ndarray,
+               u_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Trim ``(x (12,), u (4,))`` of *another* vehicle's equations ``rates(x, u) -> ẋ (12,)`` at the ground
+    velocity, heading and position of ``x_like``: the same unknowns and equations as :func:`trim_forward`
+    (z = [φ, θ, u], V̇ = 0 and ω̇ = 0 with ω = 0, V = R_bnᵀ v_ned), solved from ``x_like``'s attitude and
+    ``u_like`` (a nearby trim, e.g. the model's) by ``scipy.optimize.root`` with a finite-difference
+    Jacobian — ``rates`` is a black box (a truth plant's wind, rotor and CG terms).  Raises ConfigError
+    when no steady flight is found (‖V̇, ω̇‖ ≥ :data:`TRIM_TOL`) or it needs a control outside
+    [u_min, u_max] or |φ|, |θ| > :data:`TRIM_MAX_ATTITUDE`."""
+    x_like = np.asarray(x_like, dtype=float)
+    psi = float(x_like[State.PSI])
+    v_ned = body_to_ned(x_like[State.PHI], x_like[State.THETA], psi) @ x_like[_VEL]
+
+    def residual(z):
+        return np.asarray(rates(_state(z, psi, v_ned), z[2:]), dtype=float)[_ACC]
+
+    z0 = np.concatenate([[x_like[State.PHI], x_like[State.THETA]], np.asarray(u_like, dtype=float)])
+    sol = scipy.optimize.root(residual, z0, method="hybr", options={"xtol": 1e-13})
+    z = np.asarray(sol.x, dtype=float)
+    nrm = float(np.linalg.norm(residual(z))) if np.all(np.isfinite(z)) else math.inf
+    if not nrm < TRIM_TOL:
+        raise ConfigError(f"trim: no steady flight of this vehicle at {float(np.linalg.norm(v_ned)):.3g} m/s "
+                          f"(solver residual {nrm:.3g}): beyond its envelope")
+    u = z[2:].copy()
+    tol = 1e-9
+    if np.any(u < np.asarray(u_min) - tol) or np.any(u > np.asarray(u_max) + tol):
+        raise ConfigError(f"trim: this vehicle's steady flight at {float(np.linalg.norm(v_ned)):.3g} m/s needs "
+                          f"controls {np.round(u, 4).tolist()} outside [{np.asarray(u_min).tolist()}, "
+                          f"{np.asarray(u_max).tolist()}]")
+    if max(abs(z[0]), abs(z[1])) > TRIM_MAX_ATTITUDE:
+        raise ConfigError(f"trim: this vehicle's steady flight needs an attitude beyond ±"
+                          f"{math.degrees(TRIM_MAX_ATTITUDE):.0f}° (φ = {math.degrees(z[0]):.3g}°, "
+                          f"θ = {math.degrees(z[1]):.3g}°)")
+    x = _state(z, psi, v_ned)
+    x[State.N:State.D + 1] = x_like[State.N:State.D + 1]
+    return x, u

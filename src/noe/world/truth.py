@@ -447,6 +447,27 @@ class TruthPlant:
         gr = np.zeros(3) if gust_rate is None else np.asarray(gust_rate, dtype=float)
         return np.array(truth_f(x, u, self.params.packed, wind, gr, self._rotor, self.cg_offset_m))
 
+    def steady_wind(self, x: np.ndarray) -> np.ndarray:
+        """The wind's steady part at state ``x`` (3, m/s NED): ``wind_ned`` plus the atmosphere's sheared mean
+        wind at x's height above ground (no turbulence, no gusts)."""
+        wind = np.array(self._wind, dtype=float)
+        if self.atmosphere is not None and not self.atmosphere.is_calm:
+            wind = wind + self.atmosphere.mean_wind_ned(self.atmosphere.height_agl(x))
+        return wind
+
+    def trim_at(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """This vehicle's own steady straight flight ``(x_T, u_T)`` (command units) at the ground velocity,
+        heading and position of ``x`` in the steady wind there (:meth:`steady_wind`), solved from the nearby
+        trim ``(x, u)`` (e.g. the model's) with :func:`noe.vehicle.trim.trim_rates`: body velocity, φ, θ and
+        the commands change, rates zero.  With the actuators settled at u_T (:meth:`reset`) a step from x_T
+        changes no velocity or rate but by the turbulence.  Raises ConfigError when the vehicle has no such
+        steady flight within its limits."""
+        from noe.vehicle.trim import trim_rates  # here: noe.vehicle imports nothing of the world
+
+        wind = self.steady_wind(x)
+        return trim_rates(lambda xs, us: self.rates(xs, us, wind_ned=wind), x, u, self.params.u_min,
+                          self.params.u_max)
+
     def _delayed(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(command of the first m sub-steps, command of the rest) after the FIFO."""
         n_periods, m = self._delay
