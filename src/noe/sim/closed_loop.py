@@ -106,8 +106,10 @@ out of trim at t = 0 and the offset-free estimate starts from zero (a step distu
 robustness study's mismatch flights); "own_trim" — in its own steady flight at the start's ground velocity
 (:meth:`noe.world.TruthPlant.trim_at`: its attitude and commands in the steady wind there, the actuators
 settled) with the controller's disturbance estimate converged on it (``settle_disturbance``): a segment
-flown mid-mission, as the navigation's alignment (noe.world.navigation.ALIGN_S) starts the filter.  A plant
-without ``trim_at`` (the model's own, JSBSim) starts as it always did."""
+flown mid-mission, as the navigation's alignment (noe.world.navigation.ALIGN_S) starts the filter.  Either
+way a truth plant's actuators and delay line start at the start's commands (``plant.reset(u_start)``) — not
+at the first command received, which would let the first update's command act at t = 0 without its lag,
+rate limit or delay.  A plant without ``trim_at`` (the model's own, JSBSim) starts as it always did."""
 
 PATH_START_S = 1.0
 """The stretch of the reference (s of flight) whose mean slope sets the on-path start's flight-path angle."""
@@ -446,10 +448,11 @@ def run_closed_loop(
     if own_trim:
         try:
             x, u_start = plant.trim_at(x, u_start)
-            plant.reset(u_start)
         except ConfigError as exc:
             own_trim = False
             start_note = f"started in the model's trim: {exc}"
+    if x0 is None and hasattr(plant, "trim_at"):
+        plant.reset(u_start)  # actuators and delay line settled at the start's commands, not at the first command
     time_limit_s = time_limit_s or default_time_limit(route)
     n_max = int(math.ceil(time_limit_s / dt))
     goal = np.asarray(route.goal_ne, dtype=float)
