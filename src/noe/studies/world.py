@@ -66,8 +66,7 @@ QUICK_OUTAGE_S = (20.0, 30.0)
 SERIES_EVERY = 10  # control steps between stored AGL-error samples (0.5 s)
 START_S = 5.0
 """A diagnostic beside (never instead of) the targets: the max |AGL error| from t = 5 s on, after the start
-transient (the filter starts from an error drawn from its initial covariance, 1 m per position axis, which the
-terrain's slope turns into an AGL error the first MPC update acts on before the radar altimeter corrects it)."""
+transient (the level entry onto the descending slope, flown with the truth's rate-limited thrust)."""
 
 
 # ------------------------------------------------------------------------------------------- one flight
@@ -402,10 +401,11 @@ def _part_accept(jobs, rs, out_dir, sweep_jobs, sweep_rs, entry: str = "level") 
                "keeps the level entry (part 1 is the issue's flight as specified).", ""]
     md += [
           f"`preset = \"moderate\"`, `mean_wind_mps = 5.0` (the turbulence keeps the preset's W20 = 30 kt "
-          f"`preset = \"moderate\"`, `mean_wind_mps = 5.0` (the turbulence keeps the preset's W20 = 30 kt "
           f"intensity: σ_u = σ_v = 2.98 m/s, σ_w = 1.54 m/s at 6 m), `truth_spread = 0.1`, seeds {_seeds(jobs)} at "
-          "each speed.  Per flight: its mean and max |AGL error| (true AGL − 6 m over the whole flight); the table "
-          "gives their mean and worst over the seeds.", ""]
+          "each speed; the truth vehicle starts in its own steady flight with its actuators there and the "
+          "controller's offset estimate settled on it (`[world] start = \"own_trim\"`, docs/world.md).  Per flight: "
+          "its mean and max |AGL error| (true AGL − 6 m over the whole flight); the table gives their mean and worst "
+          "over the seeds.", ""]
     rows, targets = [], []
     for v, group in _speed_rows(jobs, rs):
         means = np.array([r["agl_mean_m"] for r in group])
@@ -454,11 +454,14 @@ def _part_accept(jobs, rs, out_dir, sweep_jobs, sweep_rs, entry: str = "level") 
                      float(np.max(start_est)) if start_est else math.nan])
     md += [(f"Diagnostic (not a target): where the largest |AGL error| happens, and the estimate's AGL error at "
             f"t = 0 (last column).  The max over t ≥ {START_S:g} s shows the flight after its start:") if on_path else
-           (f"Diagnostic (not a target): where the largest |AGL error| happens.  Two things make the start the "
-            f"hardest moment: the flight starts in trimmed *level* flight at 6 m over a slope that descends at "
-            f"10–27° (the calm world, the thesis' perfect one, has its own max there: first column), and the "
-            f"navigation filter's first estimate (last column: its AGL error at t = 0) is what the first MPC update "
-            f"acts on.  The max over t ≥ {START_S:g} s shows the flight after that start:"), "",
+           (f"Diagnostic (not a target): where the largest |AGL error| happens.  The start is the hardest moment: "
+            f"the flight starts in trimmed *level* flight at 6 m over a slope that descends at 10–27°, so the first "
+            f"update cuts the thrust toward zero to follow it down — the calm world, whose plant is the model with "
+            f"ideal actuators, has its own max there (first column); the truth vehicle's thrust is rate-limited "
+            f"(2 g/s), lagged (0.07 s) and delayed (one period) and starts at its trim thrust, so the cut takes "
+            f"≈ 0.45 s and the vehicle is carried level over the falling slope meanwhile.  The navigation filter's "
+            f"first estimate (last column: its AGL error at t = 0) is what the first MPC update acts on.  The max "
+            f"over t ≥ {START_S:g} s shows the flight after that start:"), "",
            common.md_table(["speed", "calm: max |AGL error| m", f"flights with max > {TARGET_AGL_MAX_M:g} m",
                             f"… of which max at t < {START_S:g} s", f"worst max for t ≥ {START_S:g} s m",
                             f"flights > {TARGET_AGL_MAX_M:g} m for t ≥ {START_S:g} s",
