@@ -782,7 +782,7 @@ def fly(prepared: PreparedFlight, progress=None) -> RunResult:
         frame=prepared.frame, time_limit_s=prepared.time_limit_s, settings=prepared.settings, progress=progress,
         reference=prepared.reference, obstacles=prepared.obstacles, supervise=prepared.scenario.sim.supervisor,
         speed=prepared.speed, plant=plant, navigation=navigation, truth=prepared.truth,
-        entry=prepared.scenario.sim.entry, plant_start=prepared.scenario.world.start,
+        entry=prepared.scenario.sim.entry, plant_start=prepared.scenario.world.truth_start,
     )
 
 
@@ -805,7 +805,7 @@ def fly_mission(prepared: PreparedFlight, progress=None) -> RunResult:
                             time_limit_s=limit, settings=prepared.settings, progress=report,
                             reference=leg.reference, obstacles=leg.obstacles, supervise=sc.sim.supervisor,
                             speed=leg.speed, plant=plant, navigation=navigation, entry=sc.sim.entry,
-                            plant_start=sc.world.start)
+                            plant_start=sc.world.truth_start)
         results.append(r)
         if not r.status.ok:
             break

@@ -102,7 +102,7 @@ Schema (every key optional except where noted; unknown keys are errors)::
     truth_spread = 0.1               # optional: the truth vehicle's ± share (0: the model's parameters)
     navigation = "preset"            # or "perfect" (the controller reads the truth) / "estimated"
     gnss_outages = [[60.0, 70.0]]    # GNSS off over these times (s): dead reckoning + radar altimeter
-    start = "own_trim"               # the truth vehicle starts in its own trim, its offset estimate settled
+    truth_start = "own_trim"         # the truth vehicle starts in its own trim, its offset estimate settled
                                      # (a segment flown mid-mission); "model_trim": in the model's trim
 
 Every number that scales the work of a flight has a range (:data:`LIMITS`, the
@@ -259,7 +259,7 @@ class WorldSection:
     truth_spread: float | None = None  # None: the preset's (±10 %; none in calm)
     navigation: str = "preset"  # "preset": perfect in calm, estimated otherwise
     gnss_outages: tuple = ()  # ((t0, t1), ...) s
-    start: str = "own_trim"  # or "model_trim": the truth vehicle out of trim at t = 0 (noe.sim.PLANT_STARTS)
+    truth_start: str = "own_trim"  # or "model_trim": the truth vehicle out of trim at t = 0 (noe.sim.PLANT_STARTS)
 
     @property
     def is_calm(self) -> bool:
@@ -346,7 +346,7 @@ CHOICES = {("terrain", "voids"): ("fill", "refuse"), ("terrain", "map_error"): (
            ("obstacles", "avoid"): ("bounds", "waypoint"), ("obstacles", "wire_reference"): ("ramp", "step"),
            ("obstacles", "outside"): ("clip", "drop", "error"),
            ("world", "preset"): ("calm", "light", "moderate", "severe"),
-           ("world", "navigation"): ("preset", "perfect", "estimated"), ("world", "start"): PLANT_STARTS,
+           ("world", "navigation"): ("preset", "perfect", "estimated"), ("world", "truth_start"): PLANT_STARTS,
            ("sim", "plant"): ("model", "jsbsim:ah1s"),
            ("sim", "jsbsim_turbulence"): ("off", "light", "moderate", "severe"),
            ("sim", "jsbsim_model"): ("identified", "generic"),

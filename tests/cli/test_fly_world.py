@@ -53,3 +53,11 @@ def test_bad_world_table_is_refused(tmp_path, fly_cli, refused):
                  'dem = "embedded:jacksboro"\n[world]\npreset = "moderate"\ngnss_outages = [[70, 60]]\n')
     result, out = fly_cli(str(f))
     refused(result, out, "gnss_outages", "start < end")
+
+
+def test_unknown_world_start_is_refused(tmp_path, fly_cli, refused):
+    f = tmp_path / "w.toml"
+    f.write_text('[route]\nstart = [36.2894, -84.2291]\ngoal = [36.2930, -84.2265]\n[terrain]\n'
+                 'dem = "embedded:jacksboro"\n[world]\npreset = "moderate"\ntruth_start = "sideways"\n')
+    result, out = fly_cli(str(f))
+    refused(result, out, "[world] truth_start", "own_trim")

@@ -100,7 +100,7 @@ along the reference's first second, at its flight-path angle, so a route that be
 segment flown mid-mission rather than as a level entry onto the slope (:func:`path_start`)."""
 
 PLANT_STARTS = ("model_trim", "own_trim")
-"""Where a truth plant that is not the model starts (``run_closed_loop(plant_start=…)``, ``[world] start``):
+"""Where a truth plant that is not the model starts (``run_closed_loop(plant_start=…)``, ``[world] truth_start``):
 "model_trim" — in the model's trim state and controls, so a vehicle of other mass, thrust or CG, or in wind, is
 out of trim at t = 0 and the offset-free estimate starts from zero (a step disturbance at the start: the
 robustness study's mismatch flights); "own_trim" — in its own steady flight at the start's ground velocity

@@ -247,7 +247,7 @@ def _fly_ablated(prepared, remove):
         obstacles=prepared.obstacles, supervise=prepared.scenario.sim.supervisor, speed=prepared.speed,
         plant=TruthPlant(dt=dt, atmosphere=atm, **kw),
         navigation=Navigation(prepared.terrain, dt, perfect=True, params=prepared.params),
-        entry=prepared.scenario.sim.entry, plant_start=w.start)
+        entry=prepared.scenario.sim.entry, plant_start=w.truth_start)
 
 
 # ------------------------------------------------------------------------------------------- the study
@@ -403,9 +403,9 @@ def _part_accept(jobs, rs, out_dir, sweep_jobs, sweep_rs, entry: str = "level") 
           f"`preset = \"moderate\"`, `mean_wind_mps = 5.0` (the turbulence keeps the preset's W20 = 30 kt "
           f"intensity: σ_u = σ_v = 2.98 m/s, σ_w = 1.54 m/s at 6 m), `truth_spread = 0.1`, seeds {_seeds(jobs)} at "
           "each speed; the truth vehicle starts in its own steady flight with its actuators there and the "
-          "controller's offset estimate settled on it (`[world] start = \"own_trim\"`, docs/world.md).  Per flight: "
-          "its mean and max |AGL error| (true AGL − 6 m over the whole flight); the table gives their mean and worst "
-          "over the seeds.", ""]
+          "controller's offset estimate settled on it (`[world] truth_start = \"own_trim\"`, docs/world.md).  Per "
+          "flight: its mean and max |AGL error| (true AGL − 6 m over the whole flight); the table gives their mean and "
+          "worst over the seeds.", ""]
     rows, targets = [], []
     for v, group in _speed_rows(jobs, rs):
         means = np.array([r["agl_mean_m"] for r in group])
