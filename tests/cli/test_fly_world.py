@@ -47,17 +47,13 @@ def test_bad_world_flags_are_refused(fly_cli, refused, args, fragment):
     refused(result, out, fragment)
 
 
-def test_bad_world_table_is_refused(tmp_path, fly_cli, refused):
+@pytest.mark.parametrize("world_lines, fragments", [
+    ('gnss_outages = [[70, 60]]', ("gnss_outages", "start < end")),
+    ('truth_start = "sideways"', ("[world] truth_start", "own_trim")),
+])
+def test_bad_world_table_is_refused(tmp_path, fly_cli, refused, world_lines, fragments):
     f = tmp_path / "w.toml"
     f.write_text('[route]\nstart = [36.2894, -84.2291]\ngoal = [36.2930, -84.2265]\n[terrain]\n'
-                 'dem = "embedded:jacksboro"\n[world]\npreset = "moderate"\ngnss_outages = [[70, 60]]\n')
+                 f'dem = "embedded:jacksboro"\n[world]\npreset = "moderate"\n{world_lines}\n')
     result, out = fly_cli(str(f))
-    refused(result, out, "gnss_outages", "start < end")
-
-
-def test_unknown_world_start_is_refused(tmp_path, fly_cli, refused):
-    f = tmp_path / "w.toml"
-    f.write_text('[route]\nstart = [36.2894, -84.2291]\ngoal = [36.2930, -84.2265]\n[terrain]\n'
-                 'dem = "embedded:jacksboro"\n[world]\npreset = "moderate"\ntruth_start = "sideways"\n')
-    result, out = fly_cli(str(f))
-    refused(result, out, "[world] truth_start", "own_trim")
+    refused(result, out, *fragments)
