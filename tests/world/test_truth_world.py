@@ -306,5 +306,5 @@ def test_own_trim_beyond_the_envelope_is_a_config_error():
     """A main rotor giving 25 % of the thrust commanded needs T_MR ≈ g / 0.25 = 4 g at 10 m/s: beyond the
     3.5 g limit — refused with the reason."""
     x_model, u_model = trim_forward(10.0, 0.0, PARAMS)
-    with pytest.raises(ConfigError, match="outside"):
+    with pytest.raises(ConfigError, match="beyond the control limits"):
         TruthPlant(PARAMS, DT, control_gain=(0.25, 1.0, 1.0, 1.0)).trim_at(x_model, u_model)

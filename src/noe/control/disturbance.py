@@ -261,8 +261,9 @@ class DisturbanceEstimator:
         under the control u (a vehicle in its own trim: every step of every window starts at x's velocity
         and rates and ends at them again).  Each window's residual is then (v(x) − v(F(x, u, d̂))) / dt, the
         filter's fixed point d̂* zeroes it; ``iterations`` steps of the filter at gain 1 reach it (the
-        residual is linear in d̂ but for the one-step rotation of the attitude: measured 3 iterations to
-        1e-12 m/s²).  The limits apply as in :meth:`update`; the open window is forgotten."""
+        residual is linear in d̂ but for the one-step rotation of the attitude; measured at 10 % excess
+        thrust and 2° of pitch cyclic, the one-step velocity misfit after 1, 2, 3, 4 steps: 3e-5, 3e-8,
+        4e-11, 4e-14 m/s).  The limits apply as in :meth:`update`; the open window is forgotten."""
         x = np.asarray(x, dtype=float)
         u = np.asarray(u, dtype=float)
         v, w = velocity_ned(x), x[RATES]

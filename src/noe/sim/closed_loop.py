@@ -444,14 +444,15 @@ def run_closed_loop(
     if x0 is None and entry == "on_path":
         x, u_start = path_start(met, route, params, reference, dt)
     start_note = None
-    own_trim = plant_start == "own_trim" and x0 is None and hasattr(plant, "trim_at")
+    truth_plant = hasattr(plant, "trim_at")  # a TruthPlant: its own trim, actuators with state
+    own_trim = plant_start == "own_trim" and x0 is None and truth_plant
     if own_trim:
         try:
             x, u_start = plant.trim_at(x, u_start)
         except ConfigError as exc:
             own_trim = False
             start_note = f"started in the model's trim: {exc}"
-    if x0 is None and hasattr(plant, "trim_at"):
+    if x0 is None and truth_plant:
         plant.reset(u_start)  # actuators and delay line settled at the start's commands, not at the first command
     time_limit_s = time_limit_s or default_time_limit(route)
     n_max = int(math.ceil(time_limit_s / dt))
@@ -578,7 +579,7 @@ def run_closed_loop(
             rec.sample(t, x, u, ref_row, ground, floor, navigation.x_hat if navigation is not None else None)
 
     result = rec.result(status, message, route, frame, settings, world, obstacles, route.agl_m)
-    if hasattr(plant, "trim_at"):
+    if truth_plant:
         result.summary["plant_start"] = {"form": "own_trim" if own_trim else "model_trim",
                                          "commands": [float(v) for v in u_start], "note": start_note}
     if speed is not None:

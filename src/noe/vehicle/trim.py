@@ -109,6 +109,28 @@ def _finite(name, val):
     return finite_number(val, f"trim: {name}")
 
 
+_CONTROL_NAMES = {Control.T_MR: "main-rotor thrust T_MR", Control.THETA_R: "roll cyclic θ_R",
+                  Control.THETA_P: "pitch cyclic θ_P", Control.T_TR: "tail thrust T_TR"}
+
+
+def _check_envelope(x, u, umin, umax, what: str) -> None:
+    """Raise ConfigError, with the reason, when the trim (x, u) of ``what`` needs a control outside
+    [umin, umax] (to 1e-9) or |φ|, |θ| > :data:`TRIM_MAX_ATTITUDE`."""
+    tol = 1e-9
+    for c in Control:
+        if not (umin[c] - tol <= u[c] <= umax[c] + tol):
+            raise ConfigError(
+                f"trim: {what} needs {_CONTROL_NAMES[c]} = {u[c]:.6g}, outside "
+                f"[{umin[c]:.6g}, {umax[c]:.6g}] (m/s² or rad): beyond the control limits"
+            )
+    for idx, nm in ((State.PHI, "roll φ"), (State.THETA, "pitch θ")):
+        if abs(x[idx]) > TRIM_MAX_ATTITUDE:
+            raise ConfigError(
+                f"trim: {what} needs {nm} = {math.degrees(x[idx]):.3g}°, "
+                f"beyond the attitude limit ±{math.degrees(TRIM_MAX_ATTITUDE):.0f}°"
+            )
+
+
 def trim_forward(speed_mps, heading_rad, params: HelicopterParams, climb_angle_rad=0.0,
                  wind_ned=None) -> tuple[np.ndarray, np.ndarray]:
     """Trim ``(x (12,), u (4,))`` for steady straight flight.
@@ -161,23 +183,7 @@ def trim_forward(speed_mps, heading_rad, params: HelicopterParams, climb_angle_r
     x = _state(z, psi, v_ned)
     u = z[2:].copy()
 
-    # Envelope checks, with the reason.
-    umin, umax = params.u_min, params.u_max
-    names = {Control.T_MR: "main-rotor thrust T_MR", Control.THETA_R: "roll cyclic θ_R",
-             Control.THETA_P: "pitch cyclic θ_P", Control.T_TR: "tail thrust T_TR"}
-    tol = 1e-9
-    for c in Control:
-        if not (umin[c] - tol <= u[c] <= umax[c] + tol):
-            raise ConfigError(
-                f"trim: {speed} m/s (climb {gamma} rad) needs {names[c]} = {u[c]:.6g}, outside "
-                f"[{umin[c]:.6g}, {umax[c]:.6g}] (m/s² or rad): beyond the control limits"
-            )
-    for idx, nm in ((State.PHI, "roll φ"), (State.THETA, "pitch θ")):
-        if abs(x[idx]) > TRIM_MAX_ATTITUDE:
-            raise ConfigError(
-                f"trim: {speed} m/s (climb {gamma} rad) needs {nm} = {math.degrees(x[idx]):.3g}°, "
-                f"beyond the attitude limit ±{math.degrees(TRIM_MAX_ATTITUDE):.0f}°"
-            )
+    _check_envelope(x, u, params.u_min, params.u_max, f"{speed} m/s (climb {gamma} rad)")
 
     # Residual check on the full derivative.
     xdot = dynamics(x, u, params, wind)
@@ -229,16 +235,8 @@ def trim_rates(rates, x_like: np.ndarray, u_like: np.ndarray, u_min: np.ndarray,
     if not nrm < TRIM_TOL:
         raise ConfigError(f"trim: no steady flight of this vehicle at {float(np.linalg.norm(v_ned)):.3g} m/s "
                           f"(solver residual {nrm:.3g}): beyond its envelope")
-    u = z[2:].copy()
-    tol = 1e-9
-    if np.any(u < np.asarray(u_min) - tol) or np.any(u > np.asarray(u_max) + tol):
-        raise ConfigError(f"trim: this vehicle's steady flight at {float(np.linalg.norm(v_ned)):.3g} m/s needs "
-                          f"controls {np.round(u, 4).tolist()} outside [{np.asarray(u_min).tolist()}, "
-                          f"{np.asarray(u_max).tolist()}]")
-    if max(abs(z[0]), abs(z[1])) > TRIM_MAX_ATTITUDE:
-        raise ConfigError(f"trim: this vehicle's steady flight needs an attitude beyond ±"
-                          f"{math.degrees(TRIM_MAX_ATTITUDE):.0f}° (φ = {math.degrees(z[0]):.3g}°, "
-                          f"θ = {math.degrees(z[1]):.3g}°)")
-    x = _state(z, psi, v_ned)
+    x, u = _state(z, psi, v_ned), z[2:].copy()
+    _check_envelope(x, u, np.asarray(u_min), np.asarray(u_max),
+                    f"this vehicle's steady flight at {float(np.linalg.norm(v_ned)):.3g} m/s")
     x[State.N:State.D + 1] = x_like[State.N:State.D + 1]
     return x, u
