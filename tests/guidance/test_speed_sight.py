@@ -70,6 +70,28 @@ def test_sight_from_a_fused_map_counts_only_seen_nodes():
     assert sight.seen_distance_m(s, s, np.zeros_like(s)) == 300.0
 
 
+def test_the_unscanned_node_behind_the_start_does_not_end_the_seen_distance():
+    """At t = 0 the node nearest the vehicle can be one behind it (n = 0 for a vehicle at n = 4 m on a
+    10 m grid) that the forward LIDAR has not reached: the samples there are within half a node's
+    diagonal (7.07 m) and come before the first seen one, so they do not make d = 0."""
+    grid = LocalGrid(0.0, -50.0, 10.0, (40, 11))
+    fused = FusedElevationMap(Flat(0.0, bounds=(0, 390, -50, 50)), grid, 19.0)
+    fused.count[1:8, :] = 1  # n = 10 … 70 m seen, the node at n = 0 not
+    sight = SightLimit.from_fused(fused, 38.0)
+    assert sight.near_m == pytest.approx(10.0 / math.sqrt(2.0))
+    s = np.linspace(0.0, 300.0, 301)
+    start = 4.0  # the vehicle at n = 4 m: its samples n < 5 m read the unseen node at n = 0
+    assert sight.seen_distance_m(s, start + s, np.zeros_like(s)) == pytest.approx(71.0, abs=1.0)  # 75 m − 4 m
+    # An unseen stretch reaching past near_m ends the seen distance at its first sample past near_m …
+    fused.count[:, :] = 0
+    fused.count[2:8, :] = 1  # nodes n = 0 and 10 m unseen: the samples up to n = 14 m (s = 10 m)
+    assert sight.seen_distance_m(s, start + s, np.zeros_like(s)) == 8.0  # the first sample at s ≥ 7.07 m
+    # … and so does an unseen node after a seen one, however near (the stretch is not leading).
+    fused.count[:, :] = 1
+    fused.count[1, :] = 0  # n = 10 m unseen: the samples from n = 5 m
+    assert sight.seen_distance_m(s, 4.0 + s, np.zeros_like(s)) == pytest.approx(1.0, abs=1.0)
+
+
 def test_bad_sight_settings_are_refused():
     for bad in (-1.0, math.nan):
         with pytest.raises(ConfigError, match="climb_margin_m"):

@@ -84,12 +84,15 @@ class SightLimit:
 
     ``seen``: a callable (n, e) → bool array, True over terrain the sensor has
     seen (e.g. a fused map's node mask, :meth:`from_fused`); ``climb_margin_m``:
-    Δh, how much too low the unseen map may be (m); ``response_s``: τ (s).
+    Δh, how much too low the unseen map may be (m); ``response_s``: τ (s);
+    ``near_m``: unseen samples this close to the vehicle (m along the path) before the first seen one do
+    not end the seen distance — the quantisation of a node mask (:meth:`from_fused`: half a node's
+    diagonal), whose node nearest the vehicle may lie behind it, unscanned at the start of a flight.
     """
 
     def __init__(self, seen, climb_margin_m: float, response_s: float = 0.45,
-                 push_mps2: float | None = PUSH_MPS2, pull_mps2: float | None = PULL_MPS2):
-        for name, v in (("climb_margin_m", climb_margin_m), ("response_s", response_s)):
+                 push_mps2: float | None = PUSH_MPS2, pull_mps2: float | None = PULL_MPS2, near_m: float = 0.0):
+        for name, v in (("climb_margin_m", climb_margin_m), ("response_s", response_s), ("near_m", near_m)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"sight limit {name} must be a number >= 0, got {v!r}")
         for name, v in (("push_mps2", push_mps2), ("pull_mps2", pull_mps2)):
@@ -100,6 +103,7 @@ class SightLimit:
         self.response_s = float(response_s)
         self.push_mps2 = None if push_mps2 is None else float(push_mps2)
         self.pull_mps2 = None if pull_mps2 is None else float(pull_mps2)
+        self.near_m = float(near_m)
 
     def envelope(self, h: np.ndarray, dt: float) -> np.ndarray:
         """The altitude reference raised to the lowest profile above it whose vertical acceleration stays
@@ -134,7 +138,8 @@ class SightLimit:
 
     @classmethod
     def from_fused(cls, fused, climb_margin_m: float, response_s: float = 0.45) -> SightLimit:
-        """Seen = the fused map's nearest node has fused a return (:attr:`FusedElevationMap.seen`)."""
+        """Seen = the fused map's nearest node has fused a return (:attr:`FusedElevationMap.seen`); ``near_m`` is
+        half a node's diagonal (the farthest a path sample can be from its nearest node)."""
         g = fused.grid
 
         def seen(n, e):
@@ -142,11 +147,17 @@ class SightLimit:
             j = np.clip(np.rint((np.asarray(e) - g.e0_m) / g.spacing_m).astype(np.intp), 0, g.shape[1] - 1)
             return fused.count[i, j] > 0
 
-        return cls(seen, climb_margin_m, response_s)
+        return cls(seen, climb_margin_m, response_s, near_m=g.spacing_m * math.sqrt(0.5))
 
     def seen_distance_m(self, s: np.ndarray, n: np.ndarray, e: np.ndarray) -> float:
-        """Arc length (m) to the first path sample over unseen terrain (the path's length if none)."""
-        unseen = ~np.asarray(self.seen(n, e), dtype=bool)
+        """Arc length (m) to the first path sample over unseen terrain (the path's length if none).
+
+        Unseen samples within ``near_m`` of the vehicle that come before the first seen sample are passed
+        over: at t = 0 the node nearest the vehicle may be one behind it that no scan has reached (the LIDAR
+        looks ahead), which read as d = 0 and slowed every LIDAR flight at its first update."""
+        seen = np.asarray(self.seen(n, e), dtype=bool)
+        lead = (s < self.near_m) & ~np.logical_or.accumulate(seen)  # unseen, near, before anything seen
+        unseen = ~(seen | lead)
         return float(s[np.argmax(unseen)]) if unseen.any() else float(s[-1])
 
     def speed_cap_mps(self, seen_m: float, climb_mps: float) -> float:
