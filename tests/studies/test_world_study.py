@@ -4,6 +4,7 @@ one, and a quick run (400 m flights, < 1 min) writes the report with the targets
 import csv
 import re
 
+import numpy as np
 import pytest
 import scipy.stats
 
@@ -44,6 +45,40 @@ def test_nees_band_is_the_chi_square_interval_of_the_mean():
     # the mean of 1000 χ²(9) draws: 9 ± 1.96 √(18/1000) to first order
     assert lo == pytest.approx(9 - 1.96 * (18 / 1000) ** 0.5, abs=0.02)
     assert hi == pytest.approx(9 + 1.96 * (18 / 1000) ** 0.5, abs=0.02)
+
+
+def test_nees_consistency_of_independent_draws():
+    """20 flights × 139 independent χ²(9) draws (seeded): τ ≈ 1, the N/τ band is the χ² band of the pooled
+    mean, and the across-flight mean is inside its band at ≈ 95 % of the times (139 times: ±3.7 % is 2σ)."""
+    rng = np.random.default_rng(12)
+    flights = [list(rng.chisquare(9, 139)) for _ in range(20)]
+    c = W.nees_consistency(flights)
+    assert c["samples"] == 2780 and c["tau"] == pytest.approx(1.0, abs=0.25)
+    n = c["n_eff"]  # the χ² interval of the mean of N/τ draws
+    assert c["band"] == pytest.approx((scipy.stats.chi2.ppf(0.025, 9 * n) / n, scipy.stats.chi2.ppf(0.975, 9 * n) / n))
+    lo, hi = c["band"]
+    assert lo < 9.0 < hi and hi - 9.0 == pytest.approx(1.96 * (18 / c["n_eff"]) ** 0.5, rel=0.05)
+    assert c["per_time"]["band"] == pytest.approx(W.nees_band(20))
+    assert c["per_time"]["inside"] == pytest.approx(0.95, abs=0.04)
+    assert c["seed_t"]["ci"][0] < 9.0 < c["seed_t"]["ci"][1] and c["seed_t"]["p"] > 0.05
+
+
+def test_nees_consistency_measures_the_correlation_time():
+    """NEES = |z|² of a 9-dimensional Gaussian AR(1) z with coefficient a: χ²(9) marginals whose lag-k
+    correlation is a^(2k) (for Gaussians corr(z_t², z_(t+k)²) = corr(z_t, z_(t+k))²), so the integrated
+    autocorrelation time is (1 + a²)/(1 − a²): 4.56 for a = 0.8.  20 chains of 2000 samples: Sokal's estimate
+    is within a few per cent of it (its window truncates the tail: biased low by ≈ a^(2M))."""
+    rng = np.random.default_rng(3)
+    a, n, r = 0.8, 2000, 20
+    z = np.empty((n, r, 9))
+    z[0] = rng.standard_normal((r, 9))
+    for k in range(1, n):
+        z[k] = a * z[k - 1] + np.sqrt(1 - a * a) * rng.standard_normal((r, 9))
+    nees = (z ** 2).sum(axis=2)
+    c = W.nees_consistency([list(nees[:, i]) for i in range(r)])
+    assert c["tau"] == pytest.approx((1 + a * a) / (1 - a * a), rel=0.08)
+    assert c["n_eff"] == pytest.approx(n * r / c["tau"])
+    assert c["band"][0] < c["mean"] < c["band"][1]
 
 
 def test_quick_run_writes_targets_tables_and_figures(tmp_path):

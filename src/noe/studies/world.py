@@ -286,6 +286,50 @@ def nees_band(n: int, prob: float = 0.95, dof: int = NEES_DOF) -> tuple[float, f
     return (float(scipy.stats.chi2.ppf(a, dof * n) / n), float(scipy.stats.chi2.ppf(1.0 - a, dof * n) / n))
 
 
+def nees_consistency(flights: list[list[float]], prob: float = 0.95, dof: int = NEES_DOF) -> dict:
+    """Consistency of the NEES samples of independent flights (seeds), each a series 5 s apart.
+
+    The samples of one flight are correlated over tens of seconds (the tilt/accelerometer-bias and wind
+    modes), so a band that takes them as independent is too narrow.  Three views, each with what it assumes:
+
+    * ``tau``: the integrated autocorrelation time of the samples (in samples; 1 for independent ones),
+      :func:`emcee.autocorr.integrated_time` over the flights as independent chains (their ACFs averaged, each
+      centred on its own mean; Sokal's window c = 5) on the common length; ``n_eff`` = samples / τ and
+      ``band`` the χ²(dof·n_eff)/n_eff interval of the pooled mean, ``flight_bands`` each flight's with N/τ.
+    * ``seed_t``: only the flights' independence assumed — the t interval of the mean of the flights'
+      means (``ci``) and the two-sided p-value of "mean NEES = dof".
+    * ``per_time``: Bar-Shalom, Li & Kirubarajan (2001, §5.4): the across-flight mean at each sample time
+      against χ²(dof·R)/R for R flights; a consistent filter is inside at ≈ ``prob`` of the times.
+    """
+    import emcee
+    import scipy.stats
+
+    series = [np.asarray(f, dtype=float) for f in flights]
+    pooled = np.concatenate(series)
+    k = min(len(f) for f in series)
+    chains = np.stack([f[:k] for f in series], axis=1)  # (samples, flights)
+    tau = float(emcee.autocorr.integrated_time(chains[:, :, None], c=5, tol=0, quiet=True)[0])
+    tau = max(tau, 1.0)
+    n_eff = len(pooled) / tau
+    a = 0.5 * (1.0 - prob)
+
+    def band(n: float) -> tuple[float, float]:
+        return (float(scipy.stats.chi2.ppf(a, dof * n) / n), float(scipy.stats.chi2.ppf(1.0 - a, dof * n) / n))
+
+    means = np.array([f.mean() for f in series])
+    r = len(series)
+    half = float(scipy.stats.t.ppf(1.0 - a, r - 1) * means.std(ddof=1) / math.sqrt(r)) if r > 1 else math.inf
+    p_value = float(scipy.stats.ttest_1samp(means, dof).pvalue) if r > 1 else math.nan
+    lo_t, hi_t = band(r)
+    across = chains.mean(axis=1)
+    inside = (across >= lo_t) & (across <= hi_t)
+    return {"mean": float(pooled.mean()), "samples": len(pooled), "tau": tau, "n_eff": n_eff, "band": band(n_eff),
+            "flight_bands": [band(len(f) / tau) for f in series],
+            "seed_t": {"ci": (float(means.mean()) - half, float(means.mean()) + half), "p": p_value},
+            "per_time": {"band": (lo_t, hi_t), "times": k, "inside": float(np.mean(inside)),
+                         "above": float(np.mean(across > hi_t)), "below": float(np.mean(across < lo_t))}}
+
+
 def _statuses(rs) -> str:
     counts: dict[str, int] = {}
     for r in rs:
@@ -585,45 +629,44 @@ def _part_nav(parts, res, out_dir, quick) -> list[str]:
     if long:
         v_long = min(j["speed_kts"] for j, _ in long)
         long = [(j, r) for j, r in long if j["speed_kts"] == v_long]
-        rows, pooled, n_eff_total = [], [], 0
-        for j, r in long:
+        c = nees_consistency([r["nees"]["samples"] for _, r in long])
+        rows = []
+        for (j, r), (flo, fhi) in zip(long, c["flight_bands"]):
             smp = r["nees"]["samples"]
             lo, hi = nees_band(len(smp))
             m = float(np.mean(smp))
-            pooled += smp
-            rho = max(float(r["nees"]["lag_corr"]), 0.0)
-            n_eff = max(1, int(len(smp) * (1.0 - rho) / (1.0 + rho)))
-            elo, ehi = nees_band(n_eff)
-            n_eff_total += n_eff
             rows.append([j["world"]["seed"], f"{r['sim_time_s']:.0f}", len(smp), m, f"[{lo:.2f}, {hi:.2f}]",
                          "inside" if lo <= m <= hi else ("above" if m > hi else "below"),
-                         r["nees"]["all_rows_mean"], r["nees"]["lag_corr"], n_eff,
-                         "inside" if elo <= m <= ehi else ("above" if m > ehi else "below")])
-        lo, hi = nees_band(len(pooled))
+                         r["nees"]["all_rows_mean"], r["nees"]["lag_corr"], f"[{flo:.2f}, {fhi:.2f}]",
+                         "inside" if flo <= m <= fhi else ("above" if m > fhi else "below")])
+        lo, hi = nees_band(c["samples"])
         inside = sum(row[5] == "inside" for row in rows)
-        inside_eff = sum(row[9] == "inside" for row in rows)
-        elo, ehi = nees_band(n_eff_total)
-        pm = float(np.mean(pooled))
+        inside_tau = sum(row[9] == "inside" for row in rows)
+        pm, (blo, bhi), pt, st = c["mean"], c["band"], c["per_time"], c["seed_t"]
         md += [f"NEES of the 9 errors (position, velocity, attitude) on the flights of part 1 at {v_long:g} kts "
                f"(the longest), at t = {NEES_FROM_S:g}, {NEES_FROM_S + NEES_EVERY_S:g}, … s ({NEES_EVERY_S:g} s "
-               "apart, t = 0 — the aligned filter's first estimate — left out).  A consistent filter's sample mean "
-               "of N independent χ²(9) draws lies in the 95 % band χ²(9N)/N quantiles 0.025 and 0.975; samples 5 s "
-               "apart are taken as independent (the errors' slowest mode, tilt with the accelerometer bias, "
-               "decorrelates in about that), and the last column measures it: the correlation of NEES with itself "
-               "5 s later over every row.  The mean over every row (20 Hz, what "
-               "`summary[\"estimation\"][\"mean_nees\"]` reports) is shown too, but has no χ² band (its rows are "
-               "correlated).", "",
-               f"Pooled over the {len(rows)} flights: mean NEES {pm:.2f} from {len(pooled)} samples, 95 % band "
-               f"[{lo:.2f}, {hi:.2f}]: **{'inside' if lo <= pm <= hi else 'outside'}**; {inside} of {len(rows)} "
-               "flights inside their own band (a consistent filter: ≈ 95 %).", "",
-               "The samples 5 s apart are not quite independent (lag-5 s correlation ρ below, 0 for independent "
-               "samples), so that band is too narrow for one flight's mean.  A check, not the band asked for: with "
-               "the effective number of samples N_eff = N (1 − ρ)/(1 + ρ) (the variance of the mean of samples "
-               f"correlated as ρ^k), {inside_eff} of {len(rows)} flights lie inside their 95 % band, and the pooled "
-               f"mean {pm:.2f} against the band of the summed N_eff = {n_eff_total}: [{elo:.2f}, {ehi:.2f}].", "",
-               common.md_table(["seed", "flight s", "samples N", "mean NEES", "95 % band", "", "mean NEES, every row",
-                                "NEES lag-5 s correlation ρ", "N_eff", "N_eff band"], rows, fmt="{:.3g}",
-                               align="rrrrllrrrl"), ""]
+               "apart, t = 0 — the aligned filter's first estimate — left out).  A consistent filter's NEES is a "
+               "χ²(9) draw; the mean of N *independent* draws lies in the 95 % band χ²(9N)/N.  Samples 5 s apart "
+               "are not independent: their autocorrelation, pooled over the flights, has an integrated time of "
+               f"τ = {c['tau']:.2f} samples ({c['tau'] * NEES_EVERY_S:.0f} s; 1 for independent samples; "
+               "`emcee.autocorr.integrated_time`, Sokal's window), so N samples carry the information of N/τ "
+               "independent ones.  The mean over every row (20 Hz, what `summary[\"estimation\"][\"mean_nees\"]` "
+               "reports) is shown too, but has no band of its own.", "",
+               f"Pooled over the {len(rows)} flights: mean NEES **{pm:.2f}** from {c['samples']} samples.", "",
+               f"- against the band of N/τ = {c['n_eff']:.0f} independent samples: [{blo:.2f}, {bhi:.2f}]: "
+               f"**{'inside' if blo <= pm <= bhi else 'outside'}**; {inside_tau} of {len(rows)} flights inside "
+               "their own (N/τ) band (a consistent filter: ≈ 95 %);",
+               f"- assuming only that the seeds are independent (the t interval of the {len(rows)} flights' means): "
+               f"[{st['ci'][0]:.2f}, {st['ci'][1]:.2f}], p = {st['p']:.2f} for a true mean of 9;",
+               f"- the across-flight mean at each of the {pt['times']} sample times (Bar-Shalom, Li & Kirubarajan "
+               f"2001, §5.4) against χ²(9·{len(rows)})/{len(rows)} = [{pt['band'][0]:.2f}, {pt['band'][1]:.2f}]: "
+               f"inside at {100 * pt['inside']:.1f} % of the times, above at {100 * pt['above']:.1f} %, below at "
+               f"{100 * pt['below']:.1f} % (consistent: 95 / 2.5 / 2.5 %);",
+               f"- the band that takes the samples as independent (earlier reports' only one): [{lo:.2f}, {hi:.2f}] "
+               f"— {inside} of {len(rows)} flights inside theirs.", "",
+               common.md_table(["seed", "flight s", "samples N", "mean NEES", "band, N independent", "",
+                                "mean NEES, every row", "NEES lag-5 s correlation", "band, N/τ", ""], rows,
+                               fmt="{:.3g}", align="rrrrllrrll"), ""]
         nis = {}
         for _, r in long:
             for name, st in r["estimation"]["updates"].items():
@@ -728,11 +771,14 @@ def _summary(parts, res) -> list[str]:
     long = [r for j, r in zip(parts["accept"], res["accept"]) if r["nees"]
             and j["speed_kts"] == min(jj["speed_kts"] for jj in parts["accept"])]
     if long:
-        pooled = [v for r in long for v in r["nees"]["samples"]]
-        lo, hi = nees_band(len(pooled))
-        pm = float(np.mean(pooled))
-        md.append(f"- **Filter consistency**: mean NEES {pm:.2f} over {len(pooled)} samples 5 s apart on "
-                  f"{len(long)} flights, 95 % band [{lo:.2f}, {hi:.2f}]: {'inside' if lo <= pm <= hi else 'outside'}.")
+        c = nees_consistency([r["nees"]["samples"] for r in long])
+        pm, (lo, hi), pt = c["mean"], c["band"], c["per_time"]
+        md.append(f"- **Filter consistency**: mean NEES {pm:.2f} over {c['samples']} samples 5 s apart on "
+                  f"{len(long)} flights; 95 % band of N/τ = {c['n_eff']:.0f} independent samples (τ = "
+                  f"{c['tau']:.2f}: their measured autocorrelation) [{lo:.2f}, {hi:.2f}]: "
+                  f"{'inside' if lo <= pm <= hi else 'outside'}; the seeds' t interval [{c['seed_t']['ci'][0]:.2f}, "
+                  f"{c['seed_t']['ci'][1]:.2f}]; the across-flight mean inside its band at "
+                  f"{100 * pt['inside']:.1f} % of the times (95 % expected; above at {100 * pt['above']:.1f} %).")
     outs = res["outage"]
     if outs and all(r["outage"] for r in outs):
         md.append(f"- **GNSS outage** ({len(outs)} flights): {sum(r['reached'] for r in outs)} reached; horizontal "
