@@ -111,6 +111,43 @@ def test_aero_jacobian_matches_finite_differences():
         np.testing.assert_allclose(-(r1 - r0) / eps, H[:, i], atol=1e-6)
 
 
+def test_aero_variance_carries_the_command_change_of_its_window():
+    """aero_command_window_s = 0.2: the variance adds, per axis, the largest |F_xy(u) − F_xy(u_j)| over the
+    commands of the last 0.2 s (F_x = T cos θ_R sin θ_P, F_y = T sin θ_R + T_TR, closed form), and nothing
+    once the window has passed the step; 0 (the default) adds nothing."""
+    base = lambda kf, n: kf.config.accel_noise ** 2 / kf.imu_dt / n + kf.config.aero_model_mps2 ** 2  # noqa: E731
+
+    def variance(kf, value):
+        seen = {}
+
+        def spy(name, r, H, R):
+            seen["R"] = R
+            return False
+
+        kf._update = spy
+        kf._update_aero(value)
+        del kf._update
+        return np.diag(seen["R"])
+
+    before = np.array([0.0, 0.0, 5.0, 10.0, 0.02, -0.03, 0.1])
+    after = np.array([0.0, 0.0, 5.0, 12.0, -0.05, 0.08, -0.2])  # a command step: thrust, both cyclics, tail rotor
+    fx = lambda v: v[3] * math.cos(v[4]) * math.sin(v[5])  # noqa: E731
+    fy = lambda v: v[3] * math.sin(v[4]) + v[6]  # noqa: E731
+    kf = _filter(aero_command_window_s=0.2)
+    np.testing.assert_allclose(variance(kf, before), base(kf, 5.0))  # the first reading: no history
+    kf.t_h = 0.05
+    np.testing.assert_allclose(variance(kf, after),
+                               base(kf, 5.0) + np.array([fx(after) - fx(before), fy(after) - fy(before)]) ** 2)
+    kf.t_h = 0.2  # the step's reading at 0.0 is still in the window
+    assert np.all(variance(kf, after) > base(kf, 5.0) + 1e-4)
+    kf.t_h = 0.3  # only readings of the new command (0.05, 0.2) are left in the window
+    np.testing.assert_allclose(variance(kf, after), base(kf, 5.0))
+    kf = _filter()
+    variance(kf, before)
+    kf.t_h = 0.05
+    np.testing.assert_allclose(variance(kf, after), base(kf, 5.0))
+
+
 def test_quaternion_helpers_round_trip():
     e = np.array([0.3, -0.4, 2.9])
     np.testing.assert_allclose(quat_to_euler(euler_to_quat(*e)), e, atol=1e-12)
@@ -294,9 +331,10 @@ def _replay(res, seed, **overrides):
 def test_nees_is_consistent_on_a_vehicle_that_is_not_the_model(truth_flight):
     """On the drawn truth vehicle the model's rotor force is off by a slow offset (blow-back ∝ airspeed, CG, gains).
     With the offset state (the moderate preset) the NEES at instants 5 s apart from 10 s over three seeds lies
-    inside the two-sided 99 % interval of χ²(9 N)/N; without it (1σ 0: the aerodynamic update then "measures" the
-    accelerometer bias and, through the strapdown, the tilt) it lies far above, with a tilt error of several of the
-    filter's σ."""
+    inside the two-sided 99 % interval of χ²(9 N)/N.  Without it and without the actuators' window
+    (aero_command_window_s 0: the model's force then leads the lagged rotor after every command step, and the
+    aerodynamic update "measures" the accelerometer bias and, through the strapdown, the tilt) it lies far above,
+    with a tilt error of several of the filter's σ; the window alone brings it back inside on this flight."""
     def mean_nees(**overrides):
         samples = []
         for seed in (0, 1, 2):
@@ -308,5 +346,7 @@ def test_nees_is_consistent_on_a_vehicle_that_is_not_the_model(truth_flight):
 
     nees, (lo, hi) = mean_nees()
     assert lo < nees < hi, (lo, nees, hi)
-    without, _ = mean_nees(p0_aero_offset_mps2=0.0, aero_offset_walk=0.0)
+    without, _ = mean_nees(p0_aero_offset_mps2=0.0, aero_offset_walk=0.0, aero_command_window_s=0.0)
     assert without > 2.0 * hi, (without, hi)
+    window_only, _ = mean_nees(p0_aero_offset_mps2=0.0, aero_offset_walk=0.0)
+    assert lo < window_only < hi, (lo, window_only, hi)

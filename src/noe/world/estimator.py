@@ -611,7 +611,11 @@ class FilterConfig:
     ``aero_offset_walk`` 0: no offset, the filter's vehicle is the model).
     Measurement 1σ: ``gnss_pos_m`` (n, e, d), ``gnss_vel_mps``, ``baro_m``,
     ``mag_rad``, ``radar_floor_m`` + ``radar_fraction`` · range; ``aero_model_mps2``
-    the aerodynamic model's error (m/s², 0 disables the aerodynamic update).
+    the aerodynamic model's error (m/s², 0 disables the aerodynamic update);
+    ``aero_command_window_s``: the actuators' response the model does not have (s, 0: instant
+    actuators) — the update adds, per axis, the largest change of the model's rotor force F_xy(u)
+    between the period's command and those of this window before it (a command step that the
+    lagged, delayed rotor has not yet followed makes the model's force that wrong).
     ``gate_probability``: χ² gate; ``max_rejects``: consecutive rejections
     after which a sensor's next reading is accepted; ``radar_beam``, ``radar_max_m``
     as the altimeter's.
@@ -641,6 +645,7 @@ class FilterConfig:
     radar_beam: str = "body"
     radar_max_m: float = 100.0
     aero_model_mps2: float = 0.05
+    aero_command_window_s: float = 0.0
     gate_probability: float = 0.9999
     max_rejects: int = 20
 
@@ -757,6 +762,7 @@ class ErrorStateKF:
         self.step_nis: dict[str, float] = {}  # NIS of each update fused in the last advance (last one per sensor)
         self.late = 0  # measurements fused after their time (a latency beyond the horizon)
         self.unpredicted = 0  # radar readings the map could not predict (beam off the map or out of range)
+        self._aero_forces: deque = deque()  # (t_valid, F_xy of the command) of the recent aerodynamic updates
 
     def push_imu(self, t: float, sample: np.ndarray) -> None:
         """An IMU reading [ω (3), f (3)] valid over the IMU period ending at t (s)."""
@@ -856,8 +862,17 @@ class ErrorStateKF:
         c = self.config
         n = value[2]
         h, H = _aero_model(self.x, np.ascontiguousarray(value, dtype=float), float(self.params.k_D))
-        var = c.accel_noise ** 2 / self.imu_dt / max(n, 1.0) + c.aero_model_mps2 ** 2
-        self._update("aero", value[:2] - h, H, np.eye(2) * var)
+        var = np.full(2, c.accel_noise ** 2 / self.imu_dt / max(n, 1.0) + c.aero_model_mps2 ** 2)
+        if c.aero_command_window_s > 0.0:
+            T, thr, thp, ttr = value[3], value[4], value[5], value[6]
+            force = np.array([T * math.cos(thr) * math.sin(thp), T * math.sin(thr) + ttr])  # F_xy(u), as _aero_model
+            hist = self._aero_forces
+            while hist and hist[0][0] < self.t_h - c.aero_command_window_s - 1e-9:
+                hist.popleft()
+            if hist:
+                var += np.max(np.abs(np.array([f for _, f in hist]) - force), axis=0) ** 2
+            hist.append((self.t_h, force))
+        self._update("aero", value[:2] - h, H, np.diag(var))
 
     def _update(self, name: str, r: np.ndarray, H: np.ndarray, Rm: np.ndarray) -> bool:
         """Gate, then the Joseph-form update and the error injection; True if the reading was fused."""

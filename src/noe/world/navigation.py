@@ -50,11 +50,21 @@ offset, lags): 1σ 0.3 m/s² — the disc's blow-back at 10 m/s of airspeed, k_�
 model's force from the commanded cyclic does not have; a CG offset of 0.01 m adds g·c_x/h_R ≈ 0.2 — and a walk
 of 0.02 m/s²/√s (the blow-back changes with the airspeed)."""
 
+AERO_COMMAND = {"aero_command_window_s": 0.2}
+"""The presets' truth actuators (lag 0.07 s, rate limits, one 0.05 s period of delay) follow a command step in
+≈ 0.1–0.2 s, while the aerodynamic update's model force F_xy(u) follows it at once: the update's NIS peaked at
+365 (median 257, dimension 2) 0.15 s after each MPC update, and over the world study's flights the update had a
+mean NIS of 5.3 with 25 % (moderate, 5 m/s wind) to 58 % (severe, calm air) of its readings rejected by the gate.
+With the force change over the last 0.2 s added to its variance (FilterConfig.aero_command_window_s), one 120 s
+flight per preset (Mt. Adams, 10 kts, seed 1): mean NIS 0.76 / 1.49 / 1.82 (light / moderate / severe, calm
+air), 1.21 / 1.28 (moderate / severe, 5 m/s wind), 0–1.8 % rejected; 0.15 s gave 1.11 / 2.26 / 2.82 with
+2.8–6 % rejected, 0.25 s 0.69 / 1.37 / 1.68."""
+
 PRESETS: dict[str, dict | None] = {
     "calm": None,
-    "light": {"wind_walk": 0.05, "aero_model_mps2": 0.07, **AERO_OFFSET},
-    "moderate": {"wind_walk": 0.2, "aero_model_mps2": 0.10, **AERO_OFFSET},
-    "severe": {"wind_walk": 0.5, "aero_model_mps2": 0.14, **AERO_OFFSET},
+    "light": {"wind_walk": 0.05, "aero_model_mps2": 0.07, **AERO_OFFSET, **AERO_COMMAND},
+    "moderate": {"wind_walk": 0.2, "aero_model_mps2": 0.10, **AERO_OFFSET, **AERO_COMMAND},
+    "severe": {"wind_walk": 0.5, "aero_model_mps2": 0.14, **AERO_OFFSET, **AERO_COMMAND},
 }
 """Preset name → None (perfect navigation) or the :class:`FilterConfig` overrides over the sensors' figures.
 ``aero_model_mps2``, the aerodynamic model's fast error: the model-plant figure 0.05 m/s² and, in quadrature, the
