@@ -115,7 +115,8 @@ def test_aero_variance_carries_the_command_change_of_its_window():
     """aero_command_window_s = 0.2: the variance adds, per axis, the largest |F_xy(u) − F_xy(u_j)| over the
     commands of the last 0.2 s (F_x = T cos θ_R sin θ_P, F_y = T sin θ_R + T_TR, closed form), and nothing
     once the window has passed the step; 0 (the default) adds nothing."""
-    base = lambda kf, n: kf.config.accel_noise ** 2 / kf.imu_dt / n + kf.config.aero_model_mps2 ** 2  # noqa: E731
+    def base(kf, n):  # the accelerometer's noise over n samples and the model's fast error
+        return kf.config.accel_noise ** 2 / kf.imu_dt / n + kf.config.aero_model_mps2 ** 2
 
     def variance(kf, value):
         seen = {}
@@ -131,8 +132,13 @@ def test_aero_variance_carries_the_command_change_of_its_window():
 
     before = np.array([0.0, 0.0, 5.0, 10.0, 0.02, -0.03, 0.1])
     after = np.array([0.0, 0.0, 5.0, 12.0, -0.05, 0.08, -0.2])  # a command step: thrust, both cyclics, tail rotor
-    fx = lambda v: v[3] * math.cos(v[4]) * math.sin(v[5])  # noqa: E731
-    fy = lambda v: v[3] * math.sin(v[4]) + v[6]  # noqa: E731
+
+    def fx(v):
+        return v[3] * math.cos(v[4]) * math.sin(v[5])
+
+    def fy(v):
+        return v[3] * math.sin(v[4]) + v[6]
+
     kf = _filter(aero_command_window_s=0.2)
     np.testing.assert_allclose(variance(kf, before), base(kf, 5.0))  # the first reading: no history
     kf.t_h = 0.05
