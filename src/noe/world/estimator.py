@@ -481,6 +481,14 @@ def _joseph_update(P, x, H, Rm, r, PHt, S_inv):
 
 
 @numba.njit(cache=True)
+def _rotor_force_xy(T, thr, thp, ttr):
+    """The model's horizontal rotor force per unit mass F_xy(u) (m/s², body x, y) of the commands
+    [T_MR, θ_R, θ_P, T_TR] (noe.vehicle.dynamics): the main rotor's thrust tilted by the cyclics, plus the
+    tail rotor's."""
+    return T * math.cos(thr) * math.sin(thp), T * math.sin(thr) + ttr
+
+
+@numba.njit(cache=True)
 def _aero_model(x, value, kd):
     """The aerodynamic update's prediction h (2) and Jacobian H (2 × 20) (ErrorStateKF._update_aero):
     V_a = Rᵀ (v − [w_n, w_e, 0]), h = F_xy(u) − k_D ‖V_a‖ V_a,xy + b_a,xy + o, with
@@ -494,9 +502,10 @@ def _aero_model(x, value, kd):
     for i in range(3):
         va[i] = R[0, i] * dv[0] + R[1, i] * dv[1] + R[2, i] * dv[2]
     s = math.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
+    fx, fy = _rotor_force_xy(T, thr, thp, ttr)
     h = np.empty(2)
-    h[0] = T * math.cos(thr) * math.sin(thp) - kd * s * va[0] + x[13] + x[19]
-    h[1] = T * math.sin(thr) + ttr - kd * s * va[1] + x[14] + x[20]
+    h[0] = fx - kd * s * va[0] + x[13] + x[19]
+    h[1] = fy - kd * s * va[1] + x[14] + x[20]
     D = np.zeros((2, 3))
     if s > 0.0:
         for i in range(2):
@@ -864,8 +873,7 @@ class ErrorStateKF:
         h, H = _aero_model(self.x, np.ascontiguousarray(value, dtype=float), float(self.params.k_D))
         var = np.full(2, c.accel_noise ** 2 / self.imu_dt / max(n, 1.0) + c.aero_model_mps2 ** 2)
         if c.aero_command_window_s > 0.0:
-            T, thr, thp, ttr = value[3], value[4], value[5], value[6]
-            force = np.array([T * math.cos(thr) * math.sin(thp), T * math.sin(thr) + ttr])  # F_xy(u), as _aero_model
+            force = np.array(_rotor_force_xy(float(value[3]), float(value[4]), float(value[5]), float(value[6])))
             hist = self._aero_forces
             while hist and hist[0][0] < self.t_h - c.aero_command_window_s - 1e-9:
                 hist.popleft()
