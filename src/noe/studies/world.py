@@ -278,8 +278,9 @@ def _plan(quick: bool) -> dict[str, list[dict]]:
     return parts
 
 
-def nees_band(n: int, prob: float = 0.95, dof: int = NEES_DOF) -> tuple[float, float]:
-    """The two-sided ``prob`` interval of the mean of n independent χ²(dof) draws: χ²(dof·n)/n quantiles."""
+def nees_band(n: float, prob: float = 0.95, dof: int = NEES_DOF) -> tuple[float, float]:
+    """The two-sided ``prob`` interval of the mean of n independent χ²(dof) draws: χ²(dof·n)/n quantiles
+    (n may be an effective, non-integer count)."""
     import scipy.stats
 
     a = 0.5 * (1.0 - prob)
@@ -314,7 +315,7 @@ def nees_consistency(flights: list[list[float]], prob: float = 0.95, dof: int = 
     a = 0.5 * (1.0 - prob)
 
     def band(n: float) -> tuple[float, float]:
-        return (float(scipy.stats.chi2.ppf(a, dof * n) / n), float(scipy.stats.chi2.ppf(1.0 - a, dof * n) / n))
+        return nees_band(n, prob, dof)
 
     means = np.array([f.mean() for f in series])
     r = len(series)
