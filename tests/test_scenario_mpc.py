@@ -13,7 +13,8 @@ from noe.mission import mpc_config_from
 from noe.scenario import MPCSection, scenario_from_dict
 
 DERIVED = {"dt": "[sim] control_rate_hz", "update_steps": "[mpc] update_period_s",
-           "basis": "[mpc] basis/n_basis/laguerre_pole", "q_weights": "[mpc] q_weights or tfta"}
+           "basis": "[mpc] basis/n_basis/laguerre_pole", "q_weights": "[mpc] q_weights or tfta",
+           "command_delay_steps": "[mpc] command_delay_s"}
 """MPCConfig fields that [mpc] sets in TOML terms rather than under their own name."""
 
 
@@ -48,10 +49,21 @@ def test_non_default_settings_reach_the_controller_and_the_record():
     assert flat["basis"]["label"] == "tent:7" and flat["dt"] == 0.025
 
 
+def test_command_delay_is_whole_control_periods():
+    """[mpc] command_delay_s → MPCConfig.command_delay_steps at the control rate (0 by default: no compensation);
+    a delay that is not a whole number of periods is refused with the nearest one named."""
+    assert mpc_config_from(scenario_from_dict({})).command_delay_steps == 0
+    cfg = mpc_config_from(scenario_from_dict({"sim": {"control_rate_hz": 40.0}, "mpc": {"command_delay_s": 0.05}}))
+    assert cfg.command_delay_steps == 2
+    with pytest.raises(ConfigError, match=r"whole number of control periods .* e\.g\. 0\.05"):
+        mpc_config_from(scenario_from_dict({"mpc": {"command_delay_s": 0.06}}))
+
+
 @pytest.mark.parametrize("key, value, fragment", [
     ("prune", 1, "true or false"),
     ("nominal", "banana", "'shifted', 'stabilised'"),
     ("trust_region", 2.0, "out of range [0, 1]"),
+    ("command_delay_s", 2.0, "out of range [0, 1]"),
 ])
 def test_bad_mpc_values_are_named(key, value, fragment):
     from noe.scenario import check_settings

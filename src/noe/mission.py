@@ -113,6 +113,7 @@ def mpc_config_from(scenario: Scenario) -> MPCConfig:
         )
     q = m.q_weights if m.q_weights is not None else (1.0, 1.0, m.tfta, 10.0)
     return MPCConfig(
+        command_delay_steps=command_delay_steps(scenario, dt),
         horizon_s=m.horizon_s,
         dt=dt,
         update_steps=int(round(steps)),
@@ -135,6 +136,19 @@ def mpc_config_from(scenario: Scenario) -> MPCConfig:
         shift_warm_start=m.shift_warm_start,
         simple_bounds=m.simple_bounds,
     )
+
+
+def command_delay_steps(scenario: Scenario, dt: float) -> int:
+    """``[mpc] command_delay_s`` in control periods of ``dt`` s: the actuators' transport delay the MPC
+    compensates (noe.control.delay; 0, the default: none).  The world presets' truth vehicle has
+    ``noe.world.truth.PRESET_DELAY_PERIODS`` of it; compensating it is opt-in (docs/architecture.md says what it
+    fixes and what it breaks)."""
+    given = scenario.mpc.command_delay_s
+    steps = given / dt
+    if abs(steps - round(steps)) > 1e-9:
+        raise ConfigError(f"[mpc] command_delay_s = {given:g} s must be a whole number of control periods "
+                          f"({dt:g} s at [sim] control_rate_hz = {1.0 / dt:g} Hz), e.g. {round(steps) * dt:g}")
+    return int(round(steps))
 
 
 def _dem_paths(scenario: Scenario) -> list[str]:

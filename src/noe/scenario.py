@@ -48,6 +48,8 @@ Schema (every key optional except where noted; unknown keys are errors)::
     nominal = "shifted"              # or "stabilised"; trust_region = 0.0
     disturbance = "estimate"         # or "estimate+moment" (and a body moment) or "off": none (the thesis)
     prediction = "compiled"          # or "reference"; prune, shift_warm_start, simple_bounds = true
+    command_delay_s = 0.0            # the actuators' transport delay the MPC compensates (noe.control.delay;
+                                     # the presets' truth has 0.05 s: opt-in, docs/architecture.md)
                                      # (every key is an MPCConfig field: noe.control.mpc documents them)
 
     [sim]
@@ -204,6 +206,7 @@ class MPCSection:
     prune: bool = _MPC.prune
     shift_warm_start: bool = _MPC.shift_warm_start
     simple_bounds: bool = _MPC.simple_bounds
+    command_delay_s: float = 0.0  # → MPCConfig.command_delay_steps (noe.mission.command_delay_steps)
 
 
 @dataclass(frozen=True)
@@ -306,6 +309,7 @@ LIMITS = {
     ("mpc", "tfta"): (1e-6, 1e6, "", "a positive weight ratio"),
     ("mpc", "slack_weight"): (1e-3, 1e12, "", "cost per m and m² of slack"),
     ("mpc", "trust_region"): (0.0, 1.0, "", "a share of each control's range"),
+    ("mpc", "command_delay_s"): (0.0, 1.0, "s", "the actuators' transport delay, a whole number of control periods"),
     ("sim", "control_rate_hz"): (5.0, 200.0, "Hz", "plant steps and prediction steps grow with the rate"),
     ("sim", "time_limit_s"): (0.0, 86_400.0, "s", "0 means 3 × the nominal flight time + 60 s"),
     ("guidance", "climb_rate_mps"): (0.5, 50.0, "m/s", "vertical speed the speed adaptation allows"),

@@ -222,13 +222,9 @@ class DisturbanceEstimator:
             self._applied.append(np.array(u, dtype=float))
 
     def step_prediction(self, x: np.ndarray, u: np.ndarray, bias=None) -> np.ndarray:
-        """The model's state one control period after the measured state x under the control u (held,
-        saturated as the plant does) and the bias (default: the current estimate) — the compiled RK4
-        step the plant flies."""
-        out = np.array(x, dtype=float)
-        b = self.bias if bias is None else tuple(float(v) for v in bias)
-        rk4_step(out, np.clip(u, self.u_min, self.u_max), self.dt, self.pars, ZERO_WIND, out, b)
-        return out
+        """The model's state one control period after the measured state x under the control u and the
+        bias (default: the current estimate): :func:`model_step`."""
+        return model_step(x, u, self.pars, self.u_min, self.u_max, self.dt, self.bias if bias is None else bias)
 
     def update(self, x: np.ndarray) -> np.ndarray | None:
         """Take the open window's residual, ending at the measured state x, into the estimate; the
@@ -278,6 +274,16 @@ class DisturbanceEstimator:
     def warm_up(self, x: np.ndarray) -> None:
         """Compile (or load) the kernel specialisation :meth:`predicted` calls; no state changes."""
         self.step_prediction(x, np.zeros(NU), ZERO_BIAS)
+
+
+def model_step(x: np.ndarray, u: np.ndarray, pars, u_min: np.ndarray, u_max: np.ndarray, dt: float,
+               bias=ZERO_BIAS) -> np.ndarray:
+    """The model's state (12,) one control period ``dt`` (s) after x under the control u, held and
+    saturated to [u_min, u_max] as the plant does, with the input disturbance ``bias`` (6 floats: NED
+    m/s², body rad/s²) — the compiled RK4 step :class:`noe.sim.HelicopterPlant` flies; a new array."""
+    out = np.array(x, dtype=float)
+    rk4_step(out, np.clip(u, u_min, u_max), dt, pars, ZERO_WIND, out, tuple(float(v) for v in bias))
+    return out
 
 
 def _limited(v: np.ndarray, limit: float) -> np.ndarray:

@@ -114,7 +114,9 @@ class MPCConfig:
       plant loop: noe.control.inner_loop); ``nominal`` "shifted" (the previous plan, thesis §4.3.1)
       or "stabilised" (rolled out under rate/bank feedback, noe.control.nominal; "off" only);
       ``trust_region`` > 0: one update moves each control at most this share of its range;
-      ``prediction`` "compiled" (numba) or "reference" (pure Python, same results).
+      ``prediction`` "compiled" (numba) or "reference" (pure Python, same results);
+      ``command_delay_steps`` d: the actuators' transport delay in control periods, compensated by the
+      closed loop (noe.control.delay: plan from the state at which the command will act; 0: none).
     Solver — how the QP is solved (none of these changes the solution):
       ``solver`` QP adapter name (noe.control.qp.SOLVERS); ``prune`` drop rows that cannot be active;
       ``shift_warm_start`` the previous working set shifted by N_U as the solver's guess;
@@ -141,6 +143,7 @@ class MPCConfig:
     disturbance: str = "estimate"
     trust_region: float = 0.0
     prediction: str = "compiled"
+    command_delay_steps: int = 0
     # solver
     solver: str = DEFAULT_SOLVER
     prune: bool = True
@@ -150,7 +153,8 @@ class MPCConfig:
     GROUPS = {
         "problem": ("horizon_s", "dt", "update_steps", "basis", "q_weights", "r_weights", "cost_form"),
         "constraints": ("floor_form", "floor_margin_m", "state_constraints", "slack_weight"),
-        "algorithm": ("basis_scaling", "inner_loop", "nominal", "disturbance", "trust_region", "prediction"),
+        "algorithm": ("basis_scaling", "inner_loop", "nominal", "disturbance", "trust_region", "prediction",
+                      "command_delay_steps"),
         "solver": ("solver", "prune", "shift_warm_start", "simple_bounds"),
     }
 
@@ -184,6 +188,9 @@ class MPCConfig:
                               f"{self.inner_loop!r} the nominal is already flown under feedback; use 'shifted'")
         if self.disturbance not in DISTURBANCE_FORMS:
             raise ConfigError(f"disturbance must be one of {DISTURBANCE_FORMS}, got {self.disturbance!r}")
+        if not (isinstance(self.command_delay_steps, int) and 0 <= self.command_delay_steps <= self.update_steps):
+            raise ConfigError(f"command_delay_steps is the actuators' transport delay in control periods, a whole "
+                              f"number from 0 to N_U = {self.update_steps}; got {self.command_delay_steps!r}")
         if self.prediction not in PREDICTIONS:
             raise ConfigError(f"prediction must be one of {PREDICTIONS}, got {self.prediction!r}")
         for name, enum_type in (("cost_form", CostForm), ("floor_form", FloorForm)):

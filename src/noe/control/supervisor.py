@@ -47,6 +47,7 @@ from noe.vehicle import (
     rk4_step_sensitivity,
     trim_forward,
 )
+from noe.vehicle.kernels import ZERO_BIAS
 
 # ------------------------------------------------------------------------------ QP health
 
@@ -343,6 +344,7 @@ class Supervisor:
     dt = property(lambda self: self.inner.dt)
     config = property(lambda self: getattr(self.inner, "config", None))
     terrain = property(lambda self: getattr(self.inner, "terrain", None))
+    bias = property(lambda self: getattr(self.inner, "bias", ZERO_BIAS))  # the input disturbance predicted with
 
     def reset(self) -> None:
         self.inner.reset()

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from noe.control.delay import CommandDelay
 from noe.control.interface import Controller, UpdateStatus
 from noe.control.mpc import BasisMPC, MPCConfig
 from noe.control.supervisor import Supervisor
@@ -34,6 +35,7 @@ from noe.sim.plant import HelicopterPlant
 from noe.sim.result import MPC_COLUMNS, RunResult
 from noe.sim.status import RunStatus
 from noe.vehicle import HelicopterParams, State, course_over_ground, trim_forward
+from noe.vehicle.kernels import ZERO_BIAS
 
 ATTITUDE_LIMIT_RAD = math.radians(80.0)
 
@@ -408,6 +410,9 @@ def run_closed_loop(
     map is the truth).  ``entry`` (``ENTRY_FORMS``) the start when ``x0`` is not given: "level" (the
     thesis') or "on_path" (:func:`path_start`); ``plant_start`` (``PLANT_STARTS``) whether a truth plant with
     its own trim (``plant.trim_at``) starts there, its disturbance estimate settled, or in the model's trim.
+    A controller whose config has ``command_delay_steps`` d > 0 (:class:`MPCConfig`) has the actuators'
+    transport delay compensated (:mod:`noe.control.delay`): the guidance, the controller and its inner
+    loop work from the state at which the command will act, predicted through the d commands in flight.
     """
     if entry not in ENTRY_FORMS:
         raise ConfigError(f"run_closed_loop: entry must be one of {ENTRY_FORMS}, got {entry!r}")
@@ -454,6 +459,8 @@ def run_closed_loop(
             start_note = f"started in the model's trim: {exc}"
     if x0 is None and truth_plant:
         plant.reset(u_start)  # actuators and delay line settled at the start's commands, not at the first command
+    delay_steps = getattr(getattr(controller, "config", None), "command_delay_steps", 0)
+    delay = CommandDelay(params, dt, delay_steps, u_start) if delay_steps else None
     time_limit_s = time_limit_s or default_time_limit(route)
     n_max = int(math.ceil(time_limit_s / dt))
     goal = np.asarray(route.goal_ne, dtype=float)
@@ -496,7 +503,9 @@ def run_closed_loop(
         ground = float(_elevations(met, x[[State.N]], x[[State.E]])[0])  # as min_clearance_between records it
         for k in range(n_max + 1):
             j = k % n_u
-            xm = x if navigation is None else navigation.x_hat  # what the guidance and the controller read
+            xm = x if navigation is None else navigation.x_hat  # what the navigation says now
+            # what the guidance and the controller work from: the state when this step's command acts
+            xc = xm if delay is None else delay.lead(xm, getattr(controller, "bias", ZERO_BIAS))
             if lidar is not None and k % scan_every == 0:  # a scan from the true pose, georeferenced by xm
                 w0 = time.perf_counter()
                 clouds.append(lidar.scan(x[[State.N, State.E, State.D]], x[[State.PHI, State.THETA, State.PSI]], t,
@@ -512,24 +521,24 @@ def run_closed_loop(
                     clouds.clear()
                     fuse_ms.append(1e3 * (time.perf_counter() - w0))
                 if wants_course:
-                    ref_h = reference.sample((xm[State.N], xm[State.E]), controller.n_steps, dt,
-                                             course=course_over_ground(xm))
+                    ref_h = reference.sample((xc[State.N], xc[State.E]), controller.n_steps, dt,
+                                             course=course_over_ground(xc))
                 else:
-                    ref_h = reference.sample((xm[State.N], xm[State.E]), controller.n_steps, dt)
+                    ref_h = reference.sample((xc[State.N], xc[State.E]), controller.n_steps, dt)
                 wall = time.perf_counter()
                 shaped, extra = ref_h, None
                 if obstacles is not None:
                     obstacles.sense((x[State.N], x[State.E], -x[State.D]), t)  # what is really in range
-                    shaped, extra = obstacles.shape((xm[State.N], xm[State.E]), ref_h, dt)
+                    shaped, extra = obstacles.shape((xc[State.N], xc[State.E]), ref_h, dt)
                 if speed is not None:  # slower ahead of a climb it cannot follow at speed: re-time, re-shape
                     retimed = speed.adapt(ref_h, shaped, dt, n_u * dt)
                     if retimed is not None:
-                        shaped, extra = (obstacles.shape((xm[State.N], xm[State.E]), retimed, dt)
+                        shaped, extra = (obstacles.shape((xc[State.N], xc[State.E]), retimed, dt)
                                          if obstacles is not None else (retimed, None))
                 ref_h = shaped
                 with quiet_fp():
-                    plan, info = (controller.step(xm, ref_h, extra) if extra is not None
-                                  else controller.step(xm, ref_h))
+                    plan, info = (controller.step(xc, ref_h, extra) if extra is not None
+                                  else controller.step(xc, ref_h))
                 rec.update(t, info, time.perf_counter() - wall)
                 if plan is None:
                     status = (RunStatus.INFEASIBLE if info.status is UpdateStatus.INFEASIBLE
@@ -542,7 +551,9 @@ def run_closed_loop(
                 if progress is not None:
                     done = route.length_m - float(np.hypot(*(goal - x[[State.N, State.E]])))
                     progress(max(0.0, done / route.length_m))
-            u = controller.actuate(j, xm, plan)
+            u = controller.actuate(j, xc, plan)
+            if delay is not None:
+                delay.sent(u)
             rec.sample(t, x, u, ref_h.outputs()[j], ground, controller.floor(floor_ground(x, ground), ref_h, j),
                        xm if navigation is not None else None)
             end = reached_goal(x, t, goal, route)

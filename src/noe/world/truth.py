@@ -527,6 +527,10 @@ PRESET_SPREAD = 0.1
 PRESET_RATE_LIMIT = (2.0 * 9.80665, 1.0, 1.0, 1.0 * 9.80665)
 """Presets' actuator rate limits [T_MR m/s³, θ_R rad/s, θ_P rad/s, T_TR m/s³]: full cyclic travel in 0.35 s."""
 
+PRESET_DELAY_PERIODS = 1
+"""Presets' transport delay in control periods: a command computed in one frame reaches the servos in the
+next.  The MPC can be told it and compensate it (``[mpc] command_delay_s``, noe.control.delay; off by default)."""
+
 
 def world_preset(name: str, seed: int, params: HelicopterParams | None = None, *, dt: float = 0.05,
                  terrain=None, mean_wind_mps: float | None = None, wind_from_deg: float | None = None,
@@ -540,8 +544,8 @@ def world_preset(name: str, seed: int, params: HelicopterParams | None = None, *
     None: h = −d); and the same truth vehicle in all three: :func:`draw_truth_params` (±10 %,
     ``seed``), :class:`RotorAero` (defaults), first-order lags τ = 16/(γΩ) = 0.05 s on the cyclics
     (the rotor's flapping time constant), the Pitt–Peters hover inflow time constant
-    0.849/(4λ₀Ω) = 0.07 s on the thrusts, ``PRESET_RATE_LIMIT``, a transport delay of one
-    control period ``dt`` (s).  ``params``: the MPC's vehicle (None: the defaults).  Overrides:
+    0.849/(4λ₀Ω) = 0.07 s on the thrusts, ``PRESET_RATE_LIMIT``, a transport delay of ``PRESET_DELAY_PERIODS``
+    control periods ``dt`` (s).  ``params``: the MPC's vehicle (None: the defaults).  Overrides:
     ``mean_wind_mps`` (W20 of the mean wind, m/s; the turbulence keeps the preset's intensity),
     ``wind_from_deg`` (°), ``spread`` (the truth vehicle's ±share; 0 = the model's parameters).
     ``calm`` with no override is exactly today's plant; with one it is the model's vehicle in that wind
@@ -560,5 +564,5 @@ def world_preset(name: str, seed: int, params: HelicopterParams | None = None, *
     tau_thrust = 0.849 / (4.0 * rotor.inflow * omega)
     kw = draw_truth_params(params, seed, PRESET_SPREAD if spread is None else spread)
     kw.update(rotor=rotor, actuator_tau_s=(tau_thrust, rotor.flap_lag_s, rotor.flap_lag_s, tau_thrust),
-              rate_limit=PRESET_RATE_LIMIT, delay_s=float(dt))
+              rate_limit=PRESET_RATE_LIMIT, delay_s=PRESET_DELAY_PERIODS * float(dt))
     return atm, kw
