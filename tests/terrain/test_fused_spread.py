@@ -63,3 +63,33 @@ def test_raised_floor_is_the_fused_map_plus_k_sigma():
     h, gn, ge = floor.elevation_and_gradient(np.array([50.0, 300.0]), np.array([50.0, 300.0]))
     np.testing.assert_allclose((gn, ge), m.gradient(np.array([50.0, 300.0]), np.array([50.0, 300.0])))
     assert floor.elevation(300.0, 300.0) == pytest.approx(100.0 + 1.5 * 19.0, rel=1e-9)
+
+
+def test_incremental_spreading_equals_spreading_the_whole_map_again():
+    """The spread after each scan touches only the blocks it changed; re-spreading everything must move nothing."""
+    rng = np.random.default_rng(4)
+    grid = LocalGrid(0.0, 0.0, 10.0, (97, 61))
+    prior = Flat(100.0, bounds=(0, 960, 0, 600))
+    m = FusedElevationMap(prior, grid, 19.0, spread_length_m=120.0)
+    lat = m._lattice
+    assert lat.block == 3 and lat.radius >= 3  # several blocks per L and a radius the window must honour
+    for k in range(12):  # patches along a path, each with its own offset from the map
+        n0, e0 = 60.0 * k + 20.0, rng.uniform(0.0, 500.0)
+        pts = block(n0, n0 + 40.0, e0, e0 + 60.0, 100.0 + rng.normal(0.0, 8.0))
+        m.update(cloud_at(pts))
+        m.refresh()
+        incremental = m.height.copy()
+        nbi, nbj = lat.num.shape
+        m._spread_blocks(0, nbi - 1, 0, nbj - 1)
+        np.testing.assert_allclose(m.height, incremental, rtol=0.0, atol=1e-11)
+    unseen = ~m.seen
+    moved = np.abs(m.height - 100.0)[unseen]
+    assert moved.max() > 1.0 and np.min(moved) < 1e-6  # it spread, and far nodes kept the prior
+    # The spline refreshed over one more scan's spread window equals one rebuilt whole (the windowed refresh's bound).
+    m.update(cloud_at(block(500.0, 540.0, 300.0, 360.0, 95.0)))
+    m.refresh()
+    pts_n, pts_e = rng.uniform(0.0, 960.0, 2000), rng.uniform(0.0, 600.0, 2000)
+    m2 = FusedElevationMap(prior, grid, 19.0, spread_length_m=120.0)
+    m2.height[...] = m.height
+    m2.rebuild()
+    assert np.max(np.abs(m.elevation(pts_n, pts_e) - m2.elevation(pts_n, pts_e))) < 1e-6

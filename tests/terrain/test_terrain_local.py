@@ -111,6 +111,23 @@ def test_grid_interpolant_is_scipys_not_a_knot_spline(adams):
     assert np.abs(ge - rbs.ev(n, e, dy=1)).max() < 1e-10
 
 
+@pytest.mark.parametrize("shape", [(4, 4), (5, 7), (7, 8), (8, 9), (13, 6)])
+def test_small_grids_are_scipys_not_a_knot_spline_too(shape):
+    """Both coefficient paths (the direct rows under 8 nodes, the Toeplitz solve from 8) on the smallest grids."""
+    from noe.terrain.spline import BicubicGrid
+
+    rng = np.random.default_rng(sum(shape))
+    values = rng.normal(0.0, 30.0, shape) + 500.0
+    h = 25.0
+    x, y = h * np.arange(shape[0]), h * np.arange(shape[1])
+    rbs = RectBivariateSpline(x, y, values, s=0)
+    grid = BicubicGrid(0.0, 0.0, h, values)
+    qn, qe = rng.uniform(0.0, x[-1], 500), rng.uniform(0.0, y[-1], 500)
+    h_grid, gn, ge = grid.evaluate(qn, qe, grad=True)
+    assert np.abs(h_grid - rbs.ev(qn, qe)).max() < 1e-9
+    assert np.abs(gn - rbs.ev(qn, qe, dx=1)).max() < 1e-10 and np.abs(ge - rbs.ev(qn, qe, dy=1)).max() < 1e-10
+
+
 def test_gradient_is_the_derivative_finite_differences(adams):
     rng = np.random.default_rng(11)
     n, e = rng.uniform(-4990, 4990, (2, 2000))

@@ -308,9 +308,14 @@ class TruthSetup:
     seed: int = 0
 
 
-def truth_summary(result, setup: TruthSetup, plan_map, agl_m: float, lidar_ms, fuse_ms) -> dict:
+def truth_summary(result, setup: TruthSetup, plan_map, agl_m: float, lidar_ms, fuse_ms, update_ms=((), ())) -> dict:
     """The ``truth`` block of summary.json: the map's error under the track, clearance and AGL against the
-    truth beside the map-only AGL, what the LIDAR fused and how close the fused map came to the truth."""
+    truth beside the map-only AGL, what the LIDAR fused and how close the fused map came to the truth.
+
+    Times (ms, medians): ``lidar_scan_ms_median`` one simulated scan's cast; ``fusion_ms_median`` an
+    update's fusion (its scans + spreading + spline); ``update_ms_median`` the whole update on board
+    (fusion + reference + MPC iteration), ``update_with_cast_ms_median`` that + the period's casts (the
+    sensor's simulation, done on the same core here)."""
     X = result.x
     n, e, h = X[:, State.N], X[:, State.E], -X[:, State.D]
     inside = np.asarray(plan_map.contains(n, e), dtype=bool)
@@ -334,6 +339,7 @@ def truth_summary(result, setup: TruthSetup, plan_map, agl_m: float, lidar_ms, f
         "fused_rms_vs_truth_seen_m": None, "fused_rms_vs_truth_under_track_seen_m": None,
         "map_rms_vs_truth_under_track_seen_m": None,
         "lidar_scan_ms_median": None, "fusion_ms_median": None,
+        "update_ms_median": None, "update_with_cast_ms_median": None,
     }
     fused = setup.fused
     if fused is not None:
@@ -357,6 +363,9 @@ def truth_summary(result, setup: TruthSetup, plan_map, agl_m: float, lidar_ms, f
         out["lidar_scan_ms_median"] = float(np.median(lidar_ms))
     if fuse_ms:
         out["fusion_ms_median"] = float(np.median(fuse_ms))
+    if len(update_ms[0]):
+        out["update_ms_median"] = float(np.median(update_ms[0]))
+        out["update_with_cast_ms_median"] = float(np.median(update_ms[1]))
     return out
 
 
@@ -478,6 +487,8 @@ def run_closed_loop(
     lidar = truth.lidar if truth is not None else None
     fused = truth.fused if truth is not None else None
     clouds, lidar_ms, fuse_ms = [], [], []
+    update_ms = ([], [])  # per MPC update with the LIDAR: (fusion + reference + MPC, + the period's casts) ms
+    cast_ms_period = 0.0
     if fused is not None:
         fused.reset()
     if lidar is not None:
@@ -512,20 +523,25 @@ def run_closed_loop(
                                          nav_pos_ned=xm[[State.N, State.E, State.D]],
                                          nav_euler=xm[[State.PHI, State.THETA, State.PSI]]))
                 lidar_ms.append(1e3 * (time.perf_counter() - w0))
+                cast_ms_period += lidar_ms[-1]
             if j == 0:
+                fuse_now = 0.0
                 if fused is not None and clouds:  # the scans since the last update, into the plan terrain
                     w0 = time.perf_counter()
                     for cloud in clouds:
                         fused.update(cloud, truth.sigma_pos_h_m, truth.sigma_pos_v_m)
                     fused.refresh()  # spread + spline now (else lazily at the reference's first query): timed
                     clouds.clear()
-                    fuse_ms.append(1e3 * (time.perf_counter() - w0))
+                    fuse_now = 1e3 * (time.perf_counter() - w0)
+                    fuse_ms.append(fuse_now)
+                w_ref = time.perf_counter()
                 if wants_course:
                     ref_h = reference.sample((xc[State.N], xc[State.E]), controller.n_steps, dt,
                                              course=course_over_ground(xc))
                 else:
                     ref_h = reference.sample((xc[State.N], xc[State.E]), controller.n_steps, dt)
                 wall = time.perf_counter()
+                ref_ms = 1e3 * (wall - w_ref)
                 shaped, extra = ref_h, None
                 if obstacles is not None:
                     obstacles.sense((x[State.N], x[State.E], -x[State.D]), t)  # what is really in range
@@ -539,7 +555,13 @@ def run_closed_loop(
                 with quiet_fp():
                     plan, info = (controller.step(xc, ref_h, extra) if extra is not None
                                   else controller.step(xc, ref_h))
-                rec.update(t, info, time.perf_counter() - wall)
+                mpc_s = time.perf_counter() - wall
+                rec.update(t, info, mpc_s)
+                if fused is not None:
+                    onboard = fuse_now + ref_ms + 1e3 * mpc_s
+                    update_ms[0].append(onboard)
+                    update_ms[1].append(onboard + cast_ms_period)
+                    cast_ms_period = 0.0
                 if plan is None:
                     status = (RunStatus.INFEASIBLE if info.status is UpdateStatus.INFEASIBLE
                               else RunStatus.SOLVER_FAILURE)
@@ -602,5 +624,5 @@ def run_closed_loop(
         result.navigation = navigation.log()
         result.summary["estimation"] = navigation.summary()
     if truth is not None:
-        result.summary["truth"] = truth_summary(result, truth, plan_map, route.agl_m, lidar_ms, fuse_ms)
+        result.summary["truth"] = truth_summary(result, truth, plan_map, route.agl_m, lidar_ms, fuse_ms, update_ms)
     return result

@@ -35,7 +35,7 @@ TARGET_CLEARANCE_M = 3.0
 COLUMNS = ("case", "route", "speed_kts", "seed", "lidar", "status", "reached", "collision", "min_truth_clearance_m",
            "agl_err_truth_mean_m", "agl_err_truth_max_m", "agl_err_map_mean_m", "map_err_rms_track_m",
            "fused_rms_seen_m", "fused_rms_track_seen_m", "lidar_points", "min_speed_mps", "sight_updates",
-           "mpc_median_ms", "lidar_ms", "fusion_ms", "wall_s")
+           "mpc_median_ms", "lidar_ms", "fusion_ms", "update_ms", "update_cast_ms", "wall_s")
 
 
 def _endpoints(lat: float, lon: float, azimuth_deg: float, length_m: float = ROUTE_M):
@@ -96,6 +96,7 @@ def fly_case(doc: dict, source: str | None) -> dict:
             "lidar_points": tr["lidar_points_fused"], "min_speed_mps": sp.get("min_speed_mps"),
             "sight_updates": sp.get("updates_sight_limited"), "mpc_median_ms": s["mpc_iteration_ms"]["median"],
             "lidar_ms": tr["lidar_scan_ms_median"], "fusion_ms": tr["fusion_ms_median"],
+            "update_ms": tr["update_ms_median"], "update_cast_ms": tr["update_with_cast_ms_median"],
             "wall_s": time.perf_counter() - t0}
 
 
@@ -118,7 +119,8 @@ def report(rows: list[dict], wall_s: float, note: str) -> str:
             continue
         lines += [f"## {case}", "", "| group | flights | reached | collisions | min truth clearance (m) | "
                   "flights < 3 m | AGL err vs truth mean (m) | AGL err vs map mean (m) | map err RMS (m) | "
-                  "fused RMS seen (m) | MPC median (ms) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "fused RMS seen (m) | MPC median (ms) | update on board (ms) | + casts (ms) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         groups = sorted({(r["speed_kts"], r["lidar"]) for r in part})
         for v, lidar in groups:
             g = [r for r in part if r["speed_kts"] == v and r["lidar"] == lidar]
@@ -132,9 +134,13 @@ def report(rows: list[dict], wall_s: float, note: str) -> str:
                          f"{sum(r['min_truth_clearance_m'] < TARGET_CLEARANCE_M for r in g)} | "
                          f"{_fmt(mean('agl_err_truth_mean_m'))} | {_fmt(mean('agl_err_map_mean_m'))} | "
                          f"{_fmt(mean('map_err_rms_track_m'))} | {_fmt(mean('fused_rms_track_seen_m'))} | "
-                         f"{_fmt(mean('mpc_median_ms'))} |")
+                         f"{_fmt(mean('mpc_median_ms'))} | {_fmt(mean('update_ms'))} | "
+                         f"{_fmt(mean('update_cast_ms'))} |")
         lines += ["", "Means over the group's flights, up to where each ended; 'fused RMS seen': fused map − truth "
-                  "under the flown track where the LIDAR has seen it.", ""]
+                  "under the flown track where the LIDAR has seen it; 'update on board': the median "
+                  "MPC update with the LIDAR — that update's fusion (its five scans, the spreading, the spline) + "
+                  "the reference + the MPC iteration; '+ casts': with the period's five simulated ray casts "
+                  "(the sensor's work, on the same core here).", ""]
     lines += ["## Every flight", "", "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     for r in rows:
         lines.append("| " + " | ".join(_fmt(r[c]) for c in COLUMNS) + " |")

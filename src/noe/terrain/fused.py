@@ -77,6 +77,39 @@ class FusionInfo:
     cells_updated: int
 
 
+@dataclass
+class _SpreadLattice:
+    """The innovation spreading's block lattice (:meth:`FusedElevationMap.spread`): b × b nodes per block.
+
+    ``num`` / ``den``: per block, Σ δ and Σ 1 over its seen nodes; ``num_f`` / ``den_f``: them filtered by
+    the Gaussian of σ = L/(√2 h b) blocks (the weights exp(−r²/L²)), truncated at ``radius`` = 3σ blocks;
+    ``peak``: w₀, the weight of one node at distance 0 in the same units.
+    """
+
+    block: int
+    sigma_blocks: float
+    radius: int
+    peak: float
+    num: np.ndarray
+    den: np.ndarray
+    num_f: np.ndarray
+    den_f: np.ndarray
+
+    @classmethod
+    def for_grid(cls, grid: LocalGrid, length_m: float) -> _SpreadLattice:
+        h = grid.spacing_m
+        b = max(1, int(length_m / (SPREAD_BLOCK_PER_L * h)))
+        sigma = length_m / (math.sqrt(2.0) * h * b)
+        shape = (-(-grid.shape[0] // b), -(-grid.shape[1] // b))
+        peak = 1.0 / (2.0 * math.pi * (length_m / (math.sqrt(2.0) * h)) ** 2)  # w₀ per node
+        # scipy.ndimage's kernel radius for truncate = 3: int(3σ + 0.5) samples each side.
+        return cls(b, sigma, int(3.0 * sigma + 0.5), peak, *(np.zeros(shape) for _ in range(4)))
+
+    def clear(self) -> None:
+        for a in (self.num, self.den, self.num_f, self.den_f):
+            a[...] = 0.0
+
+
 class FusedElevationMap(TerrainSurface):
     """Prior map + LIDAR returns → per-node height (m MSL) and variance (m²) on ``grid``; a TerrainSurface.
 
@@ -105,7 +138,6 @@ class FusedElevationMap(TerrainSurface):
         if not (math.isfinite(slope_sigma) and slope_sigma >= 0):
             raise ConfigError(f"slope_sigma must be >= 0, got {slope_sigma!r}")
         self.slope_sigma = float(slope_sigma)
-        self._spread_due = False
         self._prior_height = np.array(prior.elevation(n, e), dtype=np.float64)
         self._prior_variance = np.array(sigma ** 2)
         self.height = self._prior_height.copy()  # ĥ per node, m MSL
@@ -115,6 +147,8 @@ class FusedElevationMap(TerrainSurface):
         self._coef = self._surface._grid.coef  # updated in place by the windowed refresh
         self._dirty: list[int] | None = None  # [i0, i1, j0, j1] nodes changed since the last refresh
         self._bounds = grid.bounds
+        self._lattice = None if spread_length_m is None else _SpreadLattice.for_grid(grid, self.spread_length_m)
+        self._spread_box: list[int] | None = None  # [i0, i1, j0, j1] nodes fused since the last spread
         self.returns_fused = 0  # returns fused since the last reset
         self.scans_fused = 0
 
@@ -126,7 +160,9 @@ class FusedElevationMap(TerrainSurface):
             self.count[...] = 0
             self.rebuild()
         self._dirty = None
-        self._spread_due = False
+        self._spread_box = None
+        if self._lattice is not None:
+            self._lattice.clear()
         self.returns_fused = 0
         self.scans_fused = 0
 
@@ -174,7 +210,7 @@ class FusedElevationMap(TerrainSurface):
         ``sigma_pos_h_m`` / ``sigma_pos_v_m``: 1σ horizontal / vertical error
         (m) of the position the cloud was georeferenced with.
         """
-        keep = np.isin(cloud.kind, kinds)
+        keep = cloud.kind == kinds[0] if len(kinds) == 1 else np.isin(cloud.kind, kinds)
         p, d, sr = cloud.points_ned[keep], cloud.direction_ned[keep], cloud.sigma_range_m[keep]
         g = self.grid
         i = np.rint((p[:, 0] - g.n0_m) / g.spacing_m).astype(np.intp)
@@ -206,17 +242,16 @@ class FusedElevationMap(TerrainSurface):
         h_flat[cells] += gain * (z_bar - h_flat[cells])
         p_flat[cells] = prior_p * r_bar / (prior_p + r_bar)
         c_flat[cells] += n_in
-        self._spread_due = self.spread_length_m is not None
         self.returns_fused += int(on.sum())
         self.scans_fused += 1
         hit = cells
         ii, jj = hit // g.shape[1], hit % g.shape[1]
         box = [int(ii.min()), int(ii.max()), int(jj.min()), int(jj.max())]
-        if self._dirty is None:
-            self._dirty = box
-        else:
-            self._dirty = [min(self._dirty[0], box[0]), max(self._dirty[1], box[1]),
-                           min(self._dirty[2], box[2]), max(self._dirty[3], box[3])]
+        self._mark_dirty(box)
+        if self._lattice is not None:
+            sb = self._spread_box
+            self._spread_box = box if sb is None else [min(sb[0], box[0]), max(sb[1], box[1]),
+                                                       min(sb[2], box[2]), max(sb[3], box[3])]
         return FusionInfo(int(on.sum()), off, int(hit.size))
 
     def spread(self) -> None:
@@ -227,44 +262,71 @@ class FusedElevationMap(TerrainSurface):
         unseen one at its side half way, many seen nodes about it all the way; far from every seen node
         the prior stands.  The variance of unseen nodes keeps the prior's (the floor's k·σ margin stays).
         A Nadaraya–Watson estimate of the error field (not the full kriging solution), by two Gaussian
-        filters on a lattice of node blocks about L/4 wide, interpolated back; the spline is then rebuilt
-        whole.
+        filters on a lattice of node blocks about L/4 wide, interpolated back.
+
+        Incremental and exact: only the blocks holding nodes fused since the last spread are re-summed,
+        the filter is re-run where their sums reach (its radius, 3σ), and only the nodes interpolated
+        from those outputs are recomputed — the same numbers as spreading the whole map again
+        (:meth:`_spread_blocks` over the whole lattice; tested).  The spline is then refreshed over
+        that window only (:meth:`refresh`).
         """
+        box, self._spread_box = self._spread_box, None
+        if box is None:
+            return
+        b = self._lattice.block
+        self._spread_blocks(box[0] // b, box[1] // b, box[2] // b, box[3] // b)
+
+    def _spread_blocks(self, bi0: int, bi1: int, bj0: int, bj1: int) -> None:
+        """Re-spread after the nodes of blocks [bi0..bi1] × [bj0..bj1] changed (inclusive block indices)."""
         from scipy.ndimage import gaussian_filter, map_coordinates
 
-        self._spread_due = False
-        seen = self.count > 0
-        if not seen.any():
-            return
-        # The sums Σ w δ and Σ w are smooth on the scale L: they are taken on a lattice of blocks of
-        # b × b nodes (b ≈ L/(4h)), each block's seen nodes summed at its centre, filtered there and
-        # interpolated back bilinearly.
-        h = self.grid.spacing_m
-        b = max(1, int(self.spread_length_m / (SPREAD_BLOCK_PER_L * h)))
+        lat = self._lattice
+        b, rad = lat.block, lat.radius
         rows, cols = self.grid.shape
-        pr, pc = -(-rows // b) * b, -(-cols // b) * b
-        delta = np.zeros((pr, pc))
-        mask = np.zeros((pr, pc))
-        delta[:rows, :cols] = np.where(seen, self.height - self._prior_height, 0.0)
-        mask[:rows, :cols] = seen
-        num = delta.reshape(pr // b, b, pc // b, b).sum(axis=(1, 3))
-        den = mask.reshape(pr // b, b, pc // b, b).sum(axis=(1, 3))
-        sigma_blocks = self.spread_length_m / (math.sqrt(2.0) * h * b)
-        num = gaussian_filter(num, sigma_blocks, mode="constant", truncate=3.0)
-        den = gaussian_filter(den, sigma_blocks, mode="constant", truncate=3.0)
-        peak = 1.0 / (2.0 * math.pi * (self.spread_length_m / (math.sqrt(2.0) * h)) ** 2)  # w₀ per node
-        ii, jj = np.meshgrid((np.arange(rows) - (b - 1) / 2.0) / b, (np.arange(cols) - (b - 1) / 2.0) / b,
-                             indexing="ij")
-        unseen = ~seen
+        nbi, nbj = lat.num.shape
+        # 1. The changed blocks' sums Σ δ and Σ 1 over their seen nodes.
+        r0, r1, c0, c1 = bi0 * b, min((bi1 + 1) * b, rows), bj0 * b, min((bj1 + 1) * b, cols)
+        seen = self.count[r0:r1, c0:c1] > 0
+        delta = np.zeros(((bi1 - bi0 + 1) * b, (bj1 - bj0 + 1) * b))
+        mask = np.zeros_like(delta)
+        delta[: r1 - r0, : c1 - c0] = np.where(seen, self.height[r0:r1, c0:c1] - self._prior_height[r0:r1, c0:c1], 0.0)
+        mask[: r1 - r0, : c1 - c0] = seen
+        shape4 = (bi1 - bi0 + 1, b, bj1 - bj0 + 1, b)
+        lat.num[bi0 : bi1 + 1, bj0 : bj1 + 1] = delta.reshape(shape4).sum(axis=(1, 3))
+        lat.den[bi0 : bi1 + 1, bj0 : bj1 + 1] = mask.reshape(shape4).sum(axis=(1, 3))
+        # 2. The filter where those sums reach: outputs within rad blocks, from inputs within 2·rad
+        #    (zero beyond the lattice, as the whole-lattice filter's mode="constant").
+        oi0, oi1, oj0, oj1 = max(bi0 - rad, 0), min(bi1 + rad, nbi - 1), max(bj0 - rad, 0), min(bj1 + rad, nbj - 1)
+        ii0, ii1, ij0, ij1 = max(oi0 - rad, 0), min(oi1 + rad, nbi - 1), max(oj0 - rad, 0), min(oj1 + rad, nbj - 1)
+        out = (slice(oi0 - ii0, oi1 - ii0 + 1), slice(oj0 - ij0, oj1 - ij0 + 1))
+        for src, dst in ((lat.num, lat.num_f), (lat.den, lat.den_f)):
+            f = gaussian_filter(src[ii0 : ii1 + 1, ij0 : ij1 + 1], lat.sigma_blocks, mode="constant", truncate=3.0)
+            dst[oi0 : oi1 + 1, oj0 : oj1 + 1] = f[out]
+        # 3. Nodes whose bilinear stencil (block coordinate (i − (b−1)/2)/b) touches those outputs.
+        half = (b - 1) / 2.0
+        ni0, ni1 = max(int(math.floor((oi0 - 1) * b + half)), 0), min(int(math.ceil((oi1 + 1) * b + half)), rows - 1)
+        nj0, nj1 = max(int(math.floor((oj0 - 1) * b + half)), 0), min(int(math.ceil((oj1 + 1) * b + half)), cols - 1)
+        win = (slice(ni0, ni1 + 1), slice(nj0, nj1 + 1))
+        unseen = self.count[win] == 0
+        ii, jj = np.meshgrid((np.arange(ni0, ni1 + 1) - half) / b, (np.arange(nj0, nj1 + 1) - half) / b, indexing="ij")
         at = np.vstack([ii[unseen], jj[unseen]])
-        num_u = map_coordinates(num, at, order=1, mode="nearest")
-        den_u = map_coordinates(den, at, order=1, mode="nearest")
-        self.height[unseen] = self._prior_height[unseen] + num_u / (den_u + peak)
-        self.rebuild()
+        num_u = map_coordinates(lat.num_f, at, order=1, mode="nearest")
+        den_u = map_coordinates(lat.den_f, at, order=1, mode="nearest")
+        height = self.height[win]
+        height[unseen] = self._prior_height[win][unseen] + num_u / (den_u + lat.peak)
+        self._mark_dirty([ni0, ni1, nj0, nj1])
+
+    def _mark_dirty(self, box) -> None:
+        """Nodes [i0, i1, j0, j1] (inclusive) changed: the spline refresh covers them."""
+        if self._dirty is None:
+            self._dirty = list(box)
+        else:
+            self._dirty = [min(self._dirty[0], box[0]), max(self._dirty[1], box[1]),
+                           min(self._dirty[2], box[2]), max(self._dirty[3], box[3])]
 
     def refresh(self) -> None:
         """Bring the spline up to date with the node heights (the changed window only; module docstring)."""
-        if self._spread_due:
+        if self._spread_box is not None:
             self.spread()
         if self._dirty is None:
             return

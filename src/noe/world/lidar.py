@@ -50,6 +50,7 @@ sparse 10 240 points/s to stay within the MPC update's time budget.
 
 from __future__ import annotations
 
+import functools
 import math
 import time as _time
 from dataclasses import dataclass
@@ -320,9 +321,17 @@ class ScanPattern:
         return big_az.ravel(), big_el.ravel()
 
     def directions_body(self, scan_index: int = 0) -> np.ndarray:
-        """Unit beam directions (n_beams, 3) in the body frame FRD."""
-        az, el = self.angles_rad(scan_index)
-        return np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), -np.sin(el)])
+        """Unit beam directions (n_beams, 3) in the body frame FRD (read-only; the pattern repeats every
+        ``interlace`` scans, so each of its phases is computed once)."""
+        return _directions_body(self, scan_index % self.interlace)
+
+
+@functools.lru_cache(maxsize=64)
+def _directions_body(pattern: ScanPattern, phase: int) -> np.ndarray:
+    az, el = pattern.angles_rad(phase)
+    d = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), -np.sin(el)])
+    d.flags.writeable = False
+    return d
 
 
 @dataclass(frozen=True)
