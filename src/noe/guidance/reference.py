@@ -32,6 +32,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 
 from noe.errors import ConfigError
@@ -182,15 +183,26 @@ class RouteLineReference:
         n_min, n_max, e_min, e_max = self.terrain.bounds
         inset = 1e-6 * max(n_max - n_min, e_max - e_min)  # queries exactly on the edge may fail
         n_min, n_max, e_min, e_max = n_min + inset, n_max - inset, e_min + inset, e_max - inset
-        for k in range(n_steps + 1):
-            n[k], e[k], psi[k] = p[0], p[1], chi
-            d = -(p[0] - self.start[0]) * self.unit[1] + (p[1] - self.start[1]) * self.unit[0]
-            chi_d = self.chi_line - self.chi_inf * (2.0 / math.pi) * math.atan(d / self.length_m)
-            err = (chi_d - chi + math.pi) % (2.0 * math.pi) - math.pi
-            chi += min(max(err * dt / self.tau, -max_turn), max_turn)
-            # the next sample along the course, held inside the terrain rectangle
-            p[0] = min(max(p[0] + step * math.cos(chi), n_min), n_max)
-            p[1] = min(max(p[1] + step * math.sin(chi), e_min), e_max)
+        _walk_course(p[0], p[1], chi, self.start[0], self.start[1], self.unit[0], self.unit[1], self.chi_line,
+                     self.chi_inf, self.length_m, self.tau, dt, step, max_turn, n_min, n_max, e_min, e_max, n, e, psi)
         psi = np.unwrap(psi)
         ground = self.terrain.elevation(n, e)
         return ReferenceHorizon(n=n, e=e, h=ground + self.agl, psi=psi, terrain=ground)
+
+
+@numba.njit(cache=True)
+def _walk_course(pn, pe, chi, sn, se, un, ue, chi_line, chi_inf, length_m, tau, dt, step, max_turn,
+                 n_min, n_max, e_min, e_max, n, e, psi):  # pragma: no cover - compiled
+    """RouteLineReference's path: n, e, psi[k] (m, m, rad) for k = 0 … len − 1 from (pn, pe) at course chi.
+
+    The course follows the vector field χ_d(d) = χ_line − χ_∞ (2/π) atan(d/L) with time constant τ (s)
+    at |Δχ| ≤ max_turn per step; each step moves ``step`` (m) along it, held inside the rectangle.
+    """
+    for k in range(n.size):
+        n[k], e[k], psi[k] = pn, pe, chi
+        d = -(pn - sn) * ue + (pe - se) * un
+        chi_d = chi_line - chi_inf * (2.0 / math.pi) * math.atan(d / length_m)
+        err = (chi_d - chi + math.pi) % (2.0 * math.pi) - math.pi
+        chi += min(max(err * dt / tau, -max_turn), max_turn)
+        pn = min(max(pn + step * math.cos(chi), n_min), n_max)
+        pe = min(max(pe + step * math.sin(chi), e_min), e_max)

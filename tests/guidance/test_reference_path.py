@@ -1,0 +1,44 @@
+"""The route-line reference's compiled path equals its recursion written out in Python, bit for bit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from noe.guidance.reference import RouteLineReference
+from noe.terrain import Flat
+
+
+def python_walk(ref: RouteLineReference, position, n_steps: int, dt: float, chi: float):
+    """The recursion of the module docstring, one step at a time (the compiled kernel's specification)."""
+    p = np.asarray(position, dtype=float).copy()
+    out = []
+    step, max_turn = ref.speed * dt, ref.turn_rate * dt
+    n_min, n_max, e_min, e_max = ref.terrain.bounds
+    inset = 1e-6 * max(n_max - n_min, e_max - e_min)
+    n_min, n_max, e_min, e_max = n_min + inset, n_max - inset, e_min + inset, e_max - inset
+    for _ in range(n_steps + 1):
+        out.append((p[0], p[1], chi))
+        chi_d = ref.desired_course(ref.cross_track(p))
+        err = (chi_d - chi + math.pi) % (2.0 * math.pi) - math.pi
+        chi += min(max(err * dt / ref.tau, -max_turn), max_turn)
+        p[0] = min(max(p[0] + step * math.cos(chi), n_min), n_max)
+        p[1] = min(max(p[1] + step * math.sin(chi), e_min), e_max)
+    n, e, psi = (np.array(c) for c in zip(*out))
+    return n, e, np.unwrap(psi)
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_compiled_path_is_the_python_recursion(case):
+    rng = np.random.default_rng(case)
+    terrain = Flat(100.0, bounds=(-3000.0, 3000.0, -3000.0, 3000.0))
+    goal = rng.uniform(-2500.0, 2500.0, 2)
+    ref = RouteLineReference(terrain, (0.0, 0.0), goal, rng.uniform(5.0, 25.0), 6.0)
+    position = rng.uniform(-400.0, 400.0, 2) if case < 5 else np.array([2990.0, -2990.0])  # last: at the edge
+    chi = float(rng.uniform(-math.pi, math.pi))
+    h = ref.sample(position, 200, 0.05, course=chi)
+    n, e, psi = python_walk(ref, position, 200, 0.05, chi)
+    assert np.array_equal(h.n, n) and np.array_equal(h.e, e) and np.array_equal(h.psi, psi)
+    assert np.ptp(h.psi) > 0.05 or case == 5  # the course turned (the recursion was exercised)
