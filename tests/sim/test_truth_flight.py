@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from matplotlib.figure import Figure
 
 from noe.cli import cli
 from noe.cli.fly import demo_scenario_path
@@ -16,8 +17,9 @@ from noe.errors import ConfigError
 from noe.guidance.reference import RouteLineReference
 from noe.mission import fly as fly_prepared
 from noe.mission import lidar_truth_setup, prepare_flight, sensed_map
+from noe.plots.flight import altitude_profile
 from noe.scenario import load_scenario, scenario_from_dict, with_overrides
-from noe.sim import Route, run_closed_loop
+from noe.sim import Route, RunResult, run_closed_loop
 from noe.sim.closed_loop import TruthSetup
 from noe.terrain.truth import LocalGrid
 
@@ -46,7 +48,7 @@ def test_map_only_flight_hits_the_truth_the_map_has_too_low():
     np.testing.assert_allclose(r.terrain, truth.elevation(r.x[:, 9], r.x[:, 10]), atol=1e-9)
 
 
-def test_lidar_and_fused_map_keep_clearance_over_the_same_truth():
+def test_lidar_and_fused_map_keep_clearance_over_the_same_truth(tmp_path):
     truth, the_map = ramp_world()
     fused, floor, _ = sensed_map(truth, the_map, 10.0, 300.0, 25.0)
     ref = RouteLineReference(fused, ROUTE.start_ne, ROUTE.goal_ne, ROUTE.speed_mps, ROUTE.agl_m)
@@ -59,6 +61,20 @@ def test_lidar_and_fused_map_keep_clearance_over_the_same_truth():
     assert t["fused_rms_vs_truth_under_track_seen_m"] < 0.5  # the map there is 10 m off
     assert t["map_rms_vs_truth_under_track_seen_m"] > 5.0
     assert t["agl_error_vs_truth_mean_abs_m"] < 1.0 < t["agl_error_vs_map_mean_abs_m"]
+    # The map and the fused map under the vehicle are recorded: the map as carried, the fused map as it stood.
+    n, e = r.x[:, 9], r.x[:, 10]
+    np.testing.assert_allclose(r.map_terrain, the_map.elevation(n, e), atol=1e-9)
+    late = n > 400.0  # the map 10 m low here, and the LIDAR has seen the ground under the vehicle long before
+    assert np.max(np.abs(r.map_terrain[late] - r.terrain[late])) > 9.0
+    assert np.max(np.abs(r.fused_terrain[late] - r.terrain[late])) < 1.0
+    # Saved as trajectory columns, read back; the altitude profile draws both lines.
+    back = RunResult.load(r.save(tmp_path / "run"))
+    np.testing.assert_allclose(back.map_terrain, r.map_terrain, rtol=1e-8)
+    np.testing.assert_allclose(back.fused_terrain, r.fused_terrain, rtol=1e-8)
+    ax = Figure().subplots()
+    altitude_profile(ax, back)
+    gids = {line.get_gid() for line in ax.get_lines()}
+    assert {"map_terrain", "fused_terrain"} <= gids
 
 
 def test_map_error_flight_records_truth_metrics_and_settings():

@@ -102,6 +102,8 @@ COLOR = {
     "reference": "C1",
     "floor": "C3",
     "terrain": "#8c6d46",
+    "map": "0.25",
+    "fused": "#2a9d8f",
     "limit": "0.35",
     "ok": "#1a7f37",
     "bad": "#cf222e",
@@ -307,6 +309,10 @@ def altitude_profile(ax: Axes, result: RunResult, along: str = "distance", *, ob
                      near_m: float = NEAR_TRACK_M) -> None:
     """Altitude (m MSL) along the flight: terrain under the vehicle (filled), floor, reference, flown.
 
+    A flight whose map is not the truth fills the truth and adds the map under the vehicle (dash-dot)
+    and, with the LIDAR, the fused map under it as it stood when the vehicle was there (``gid``
+    ``"map_terrain"``, ``"fused_terrain"``).
+
     ``along`` is ``"distance"`` (horizontal path length flown, m) or ``"time"`` (s).  ``obstacles`` (placed
     Cylinder/Wire items) adds the cylinders within ``near_m`` of the track as bars from the ground to their
     top, at the point of the track nearest to them, and each wire where the track crosses it.
@@ -316,15 +322,22 @@ def altitude_profile(ax: Axes, result: RunResult, along: str = "distance", *, ob
     passed = _passed_obstacles(result, _obstacle_list(obstacles), near_m)
     h, terrain = result.h, result.terrain
     tops = [p.top_m for p in passed]
-    lowest = float(np.nanmin(np.concatenate([terrain, h])))
-    highest = float(np.nanmax(np.concatenate([terrain, h, result.ref[:, OUT["h"]], result.floor, tops])))
+    others = [a for a in (result.map_terrain, result.fused_terrain) if a is not None]
+    lowest = float(np.nanmin(np.concatenate([terrain, h, *others])))
+    highest = float(np.nanmax(np.concatenate([terrain, h, result.ref[:, OUT["h"]], result.floor, tops, *others])))
     pad = max(0.08 * (highest - lowest), 5.0)
     top_pad = max(0.15 * (highest - lowest), 5.0) if passed else pad  # room for the obstacles' labels
     bottom = lowest - pad
 
-    ax.fill_between(s, bottom, terrain, color=COLOR["terrain"], alpha=0.55, lw=0, label="terrain under vehicle",
-                    gid="terrain")
+    truth_label = "terrain under vehicle" if result.map_terrain is None else "truth terrain under vehicle"
+    ax.fill_between(s, bottom, terrain, color=COLOR["terrain"], alpha=0.55, lw=0, label=truth_label, gid="terrain")
     ax.plot(s, terrain, color=COLOR["terrain"], lw=0.8)
+    if result.map_terrain is not None:
+        ax.plot(s, result.map_terrain, color=COLOR["map"], ls="-.", lw=1.1, label="map under vehicle",
+                gid="map_terrain")
+    if result.fused_terrain is not None:
+        ax.plot(s, result.fused_terrain, color=COLOR["fused"], lw=1.4, zorder=2.5,  # over the truth's outline
+                label="fused map under vehicle (as flown)", gid="fused_terrain")
     ax.plot(s, result.floor, color=COLOR["floor"], ls=":", lw=1.4, label="altitude floor", gid="floor")
     ax.plot(s, result.ref[:, OUT["h"]], color=COLOR["reference"], ls="--", lw=1.4, label="reference altitude",
             gid="reference")

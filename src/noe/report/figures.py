@@ -40,6 +40,8 @@ COLOR = {
     "reference": "#ff7f0e",
     "floor": "#d62728",
     "terrain": "#8c6d46",
+    "map": "#404040",
+    "fused": "#2a9d8f",
     "limit": "#595959",
     "ok": "#1a7f37",
     "bad": "#cf222e",
@@ -252,8 +254,9 @@ def terrain_3d_figure(result, terrain, obstacles=(), *, region, exaggeration: fl
 def profile_figure(result) -> go.Figure:
     """Altitude (m MSL) and height above the terrain (m) against the horizontal distance flown (m).
 
-    Top: terrain under the vehicle, altitude floor, reference and flown altitude.  Bottom: AGL flown,
-    the AGL target (when recorded) and the floor's height above the terrain.
+    Top: terrain under the vehicle, altitude floor, reference and flown altitude (a flight whose map is
+    not the truth: the truth filled, the map and the fused map as flown under the vehicle as lines).
+    Bottom: AGL flown, the AGL target (when recorded) and the floor's height above the terrain.
     """
     s = distance_flown(result)
     idx = _thin(len(s))
@@ -261,13 +264,20 @@ def profile_figure(result) -> go.Figure:
     floor, ref_h = result.floor[idx], result.ref[idx, 2]
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08, row_heights=[0.55, 0.45],
                         subplot_titles=("Altitude", "Height above the terrain (AGL)"))
-    lowest = float(np.nanmin(np.concatenate([ground, h])))
-    highest = float(np.nanmax(np.concatenate([ground, h, ref_h, floor])))
+    others = [(a[idx], name, key) for a, name, key in (
+        (result.map_terrain, "map under vehicle", "map"),
+        (result.fused_terrain, "fused map under vehicle (as flown)", "fused")) if a is not None]
+    lowest = float(np.nanmin(np.concatenate([ground, h, *(a for a, _, _ in others)])))
+    highest = float(np.nanmax(np.concatenate([ground, h, ref_h, floor, *(a for a, _, _ in others)])))
     pad = max(0.06 * (highest - lowest), 5.0)
     hover = "%{x:.0f} m flown<br>%{y:.1f} m<extra>%{fullData.name}</extra>"
-    fig.add_trace(go.Scatter(x=s, y=ground, name="terrain under vehicle", fill="tozeroy", mode="lines",
-                             line=dict(color=COLOR["terrain"], width=1), fillcolor="rgba(140,109,70,0.45)",
-                             hovertemplate=hover, legendgroup="terrain"), 1, 1)
+    fig.add_trace(go.Scatter(x=s, y=ground, name="truth terrain under vehicle" if others else "terrain under vehicle",
+                             fill="tozeroy", mode="lines", line=dict(color=COLOR["terrain"], width=1),
+                             fillcolor="rgba(140,109,70,0.45)", hovertemplate=hover, legendgroup="terrain"), 1, 1)
+    for values, name, key in others:
+        fig.add_trace(go.Scatter(x=s, y=values, name=name, mode="lines", hovertemplate=hover, legendgroup=key,
+                                 line=dict(color=COLOR[key], width=1.3, dash="dashdot" if key == "map" else None)),
+                      1, 1)
     fig.add_trace(go.Scatter(x=s, y=floor, name="altitude floor", mode="lines",
                              line=dict(color=COLOR["floor"], width=1.5, dash="dot"), hovertemplate=hover,
                              legendgroup="floor"), 1, 1)

@@ -164,6 +164,17 @@ def _elevations(terrain, n: np.ndarray, e: np.ndarray) -> np.ndarray:
     return elevations(terrain, np.ascontiguousarray(n), np.ascontiguousarray(e))
 
 
+def _map_under(plan_map, X: np.ndarray) -> np.ndarray:
+    """The planning map's elevation (m MSL) under each state of X (NaN off the map), by the lookup that
+    recorded the truth's."""
+    n, e = X[:, State.N], X[:, State.E]
+    inside = np.asarray(plan_map.contains(n, e), dtype=bool)
+    out = np.full(len(n), np.nan)
+    if inside.any():
+        out[inside] = _elevations(plan_map, n[inside], e[inside])
+    return out
+
+
 def default_time_limit(route: Route) -> float:
     """Three times the nominal flight time plus a minute (s)."""
     return 3.0 * route.length_m / route.speed_mps + 60.0
@@ -173,8 +184,11 @@ class FlightRecorder:
     """The rows a flight leaves: one per control step (time, state, control, reference, terrain,
     floor), one per controller update (the MPC log), and the least clearances seen on the way."""
 
-    def __init__(self):
+    def __init__(self, plan_lookup=None):
         self.rows: dict[str, list] = {"t": [], "x": [], "u": [], "ref": [], "terrain": [], "floor": []}
+        # With a LIDAR: the fused map's elevation (m MSL) under the vehicle as it stood at each sample.
+        self.plan_lookup = plan_lookup
+        self.plan: list[float] = []
         self.x_est: list = []  # the estimate the controller read at each sample (runs with navigation)
         self.updates = {c: [] for c in MPC_COLUMNS}
         self.min_clearance = math.inf  # over samples (sample) and between them (chord checks)
@@ -185,6 +199,8 @@ class FlightRecorder:
             self.rows[key].append(value)
         if x_est is not None:
             self.x_est.append(np.array(x_est, dtype=float))
+        if self.plan_lookup is not None:
+            self.plan.append(self.plan_lookup(x))
         self.min_clearance = min(self.min_clearance, -x[State.D] - ground)
 
     def repeat_last(self, t, x, u, ground, x_est=None) -> None:
@@ -216,6 +232,7 @@ class FlightRecorder:
             mpc={c: np.array(v) for c, v in self.updates.items()}, status=status, message=message,
             settings=settings or {}, route=route_doc,
             x_est=np.array(self.x_est) if len(self.x_est) == len(X) else None,
+            fused_terrain=np.array(self.plan) if self.plan_lookup is not None else None,
         )
         obstacle_doc = None
         if world is not None:
@@ -318,11 +335,8 @@ def truth_summary(result, setup: TruthSetup, plan_map, agl_m: float, lidar_ms, f
     sensor's simulation, done on the same core here)."""
     X = result.x
     n, e, h = X[:, State.N], X[:, State.E], -X[:, State.D]
-    inside = np.asarray(plan_map.contains(n, e), dtype=bool)
     truth_ground = result.terrain
-    map_ground = np.full(len(n), np.nan)
-    if inside.any():
-        map_ground[inside] = _elevations(plan_map, n[inside], e[inside])  # the lookup that recorded the truth's
+    map_ground = result.map_terrain if result.map_terrain is not None else _map_under(plan_map, X)
     err = truth_ground - map_ground
     map_agl_err = h - map_ground - agl_m
     truth_agl_err = h - truth_ground - agl_m
@@ -494,7 +508,9 @@ def run_closed_loop(
     if lidar is not None:
         lidar.reset(np.random.default_rng(truth.seed))
         scan_every = max(1, round(1.0 / (lidar.rate_hz * controller.dt)))
-    rec = FlightRecorder()
+    rec = FlightRecorder(None if fused is None else (
+        lambda x: float(fused.elevation(x[State.N], x[State.E])) if bool(fused.contains(x[State.N], x[State.E]))
+        else math.nan))
 
     def floor_ground(x, ground) -> float:  # the floor's terrain under the vehicle, for the record
         return ground if truth is None else float(floor_terrain.elevation(x[State.N], x[State.E]))
@@ -624,5 +640,6 @@ def run_closed_loop(
         result.navigation = navigation.log()
         result.summary["estimation"] = navigation.summary()
     if truth is not None:
+        result.map_terrain = _map_under(plan_map, result.x)
         result.summary["truth"] = truth_summary(result, truth, plan_map, route.agl_m, lidar_ms, fuse_ms, update_ms)
     return result

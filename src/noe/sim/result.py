@@ -6,7 +6,10 @@ Files written by ``RunResult.save(dir)``:
   controls applied from that time on, the reference in force [n, e, h, ψ],
   terrain under the vehicle, AGL, altitude floor in force, geodetic position;
   for a run with navigation (sensors + estimator, ``noe.world.navigation``)
-  also ``est_<state>``: the estimate the controller read (the states are the truth).
+  also ``est_<state>``: the estimate the controller read (the states are the truth); for a run whose
+  map is not the truth (``noe.terrain.truth``; ``terrain`` is then the truth) also ``map_terrain``, the
+  planning map under the vehicle, and with the LIDAR ``fused_terrain``, the fused map under it as it
+  stood at that time (what the vehicle planned on), m MSL, NaN off the map.
 - ``navigation.csv`` (runs with navigation) the estimator's log, one row per
   control step after the start (``noe.world.navigation.LOG_COLUMNS``: errors,
   1σ, wind and bias estimates, NEES, NIS).
@@ -44,6 +47,8 @@ TRAJECTORY_COLUMNS = (
     ["t"] + STATE_COLUMNS + CONTROL_COLUMNS + REF_COLUMNS + ["terrain", "agl", "floor", "lat", "lon"]
 )
 EST_COLUMNS = [f"est_{c}" for c in STATE_COLUMNS]
+TERRAIN_COLUMNS = ("map_terrain", "fused_terrain")
+"""Optional trajectory columns of a run with a truth terrain (module docstring), named as the RunResult fields."""
 MPC_COLUMNS = ["t", "status", "qp_iterations", "qp_ms", "iteration_ms", "cost", "n_active", "intervention",
                "dist_n", "dist_e", "dist_d", "dist_p", "dist_q", "dist_r"]
 MPC_TEXT_COLUMNS = ("status", "intervention")
@@ -71,6 +76,8 @@ class RunResult:
     obstacles: list = field(default_factory=list)  # Cylinder / Wire that existed (placed, local frame)
     x_est: np.ndarray | None = None  # (T, 12) the estimate the controller read (runs with navigation)
     navigation: dict | None = None  # the estimator's log, columns of noe.world.navigation.LOG_COLUMNS
+    map_terrain: np.ndarray | None = None  # (T,) m MSL: the planning map under the vehicle (runs with a truth)
+    fused_terrain: np.ndarray | None = None  # (T,) m MSL: the fused map under it at that time (with the LIDAR)
 
     @property
     def h(self) -> np.ndarray:
@@ -95,6 +102,9 @@ class RunResult:
         header = list(TRAJECTORY_COLUMNS)
         if self.x_est is not None:
             table, header = np.column_stack([table, self.x_est]), header + EST_COLUMNS
+        for name in TERRAIN_COLUMNS:
+            if getattr(self, name) is not None:
+                table, header = np.column_stack([table, getattr(self, name)]), header + [name]
         np.savetxt(folder / "trajectory.csv", table, delimiter=",", header=",".join(header), comments="", fmt="%.9g")
         if self.navigation:
             names = list(self.navigation)
@@ -166,4 +176,5 @@ class RunResult:
             obstacles=obstacles,
             x_est=cols(EST_COLUMNS) if all(c in col for c in EST_COLUMNS) else None,
             navigation=navigation,
+            **{name: table[:, col[name]] for name in TERRAIN_COLUMNS if name in col},
         )
