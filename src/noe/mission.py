@@ -452,32 +452,50 @@ def prepare_flight(scenario: Scenario) -> PreparedFlight:
                           f"[terrain] spacing_m (--spacing-m, now {spacing:g} m), lower margin_m or shorten the route")
     terrain = LocalTerrain.from_dem(dem, frame, n_range, e_range, spacing_m=spacing)
     notes = terrain_notes(terrain, spacing)
-    truth_terrain, truth_settings = None, None
-    if scenario.terrain.has_truth:
-        truth_terrain, terrain, truth_settings = build_truth(scenario, dem, terrain, frame, n_range, e_range, spacing)
+    sensing = _sensing(scenario, dem, terrain, frame, n_range, e_range, spacing)
+    terrain, plan = sensing.map, sensing.plan
     route = Route(start_ne=(0.0, 0.0), goal_ne=(goal_n, goal_e), speed_mps=v, agl_m=route_cfg.agl_m,
                   capture_radius_m=route_cfg.capture_radius_m)
     time_limit = scenario.sim.time_limit_s or default_time_limit(route)
     settings = _settings(scenario, mpc, v, route_cfg.start, route_cfg.goal, paths, time_limit)
-    plan, fused, sight, floor = terrain, None, None, None
-    if truth_settings is not None and scenario.terrain.lidar:
-        fused, floor, sight = sensed_map(truth_terrain, terrain, truth_settings["prior_sigma_m"],
-                                         truth_settings["spread_length_m"], spacing, scenario.terrain.floor_sigma_k,
-                                         scenario.terrain.sight_sigma_k)
-        plan = fused  # the reference and the speed adaptation follow the fused map; the MPC floor may be raised
     reference = build_reference(scenario, plan, frame, route)
     settings.update(_guidance_settings(scenario, notes))
-    speed = _speed_adaptation(scenario, plan, route, sight)
-    avoidance = build_obstacles(scenario, plan, frame, route, mpc, ground=truth_terrain)
+    speed = _speed_adaptation(scenario, plan, route, sensing.sight)
+    avoidance = build_obstacles(scenario, plan, frame, route, mpc, ground=sensing.truth)
     if avoidance is not None:
         notes += avoidance.import_notes
         settings["obstacles"] = _obstacle_settings(scenario, avoidance)
-    truth = None
-    if truth_settings is not None:
-        truth = _truth_setup(scenario, truth_terrain, terrain, fused, floor, avoidance)
-        settings["truth"] = truth_settings
+    truth = _truth_setup(scenario, sensing, avoidance, settings)
     return PreparedFlight(scenario, terrain, frame, route, mpc, params, time_limit, settings, avoidance, reference,
                           speed, notes, truth=truth)
+
+
+@dataclass
+class _Sensing:
+    """What a flight plans on and what it meets: ``map`` the map it carries, ``truth`` the terrain it
+    meets (None: the map), ``plan`` what its guidance follows (the fused map with the LIDAR, else the map),
+    ``fused`` / ``floor`` / ``sight`` the LIDAR's fused map, MPC floor and speed-vs-sight limit (or None)."""
+
+    map: object
+    plan: object
+    truth: object = None
+    settings: dict | None = None
+    fused: object = None
+    floor: object = None
+    sight: object = None
+
+
+def _sensing(scenario: Scenario, dem, the_map: LocalTerrain, frame, n_range, e_range, spacing: float) -> _Sensing:
+    """The [terrain] truth and LIDAR keys over the flight's box (a route's or a mission's)."""
+    if not scenario.terrain.has_truth:
+        return _Sensing(the_map, the_map)
+    truth_terrain, the_map, settings = build_truth(scenario, dem, the_map, frame, n_range, e_range, spacing)
+    if not scenario.terrain.lidar:
+        return _Sensing(the_map, the_map, truth_terrain, settings)
+    fused, floor, sight = sensed_map(truth_terrain, the_map, settings["prior_sigma_m"], settings["spread_length_m"],
+                                     spacing, scenario.terrain.floor_sigma_k, scenario.terrain.sight_sigma_k)
+    # the reference and the speed adaptation follow the fused map; the MPC floor may be raised
+    return _Sensing(the_map, fused, truth_terrain, settings, fused, floor, sight)
 
 
 def sensed_map(truth_terrain, the_map, prior_sigma_m: float, spread_length_m, spacing_m: float,
@@ -516,15 +534,18 @@ def lidar_truth_setup(truth_terrain, the_map, fused, floor=None, obstacles=(), s
                       sigma_pos_h_m=sigma_pos_m[0], sigma_pos_v_m=sigma_pos_m[1], seed=seed)
 
 
-def _truth_setup(scenario: Scenario, truth_terrain, the_map, fused, floor, avoidance):
-    """The closed loop's TruthSetup: the truth, and with the LIDAR its sensor (obstacles on the truth), the fused
-    map and the MPC's floor terrain ``floor`` (None: the fused map)."""
+def _truth_setup(scenario: Scenario, sensing: _Sensing, avoidance, settings: dict):
+    """The closed loop's TruthSetup (None without a truth; ``settings["truth"]`` then set): the truth, and
+    with the LIDAR its sensor (obstacles on the truth), the fused map and the MPC's floor terrain."""
     from noe.sim.closed_loop import TruthSetup
 
-    if fused is None:
-        return TruthSetup(truth_terrain, map=the_map)
+    if sensing.truth is None:
+        return None
+    settings["truth"] = sensing.settings
+    if sensing.fused is None:
+        return TruthSetup(sensing.truth, map=sensing.map)
     estimated = not scenario.world.is_calm and scenario.world.navigation != "perfect"
-    return lidar_truth_setup(truth_terrain, the_map, fused, floor,
+    return lidar_truth_setup(sensing.truth, sensing.map, sensing.fused, sensing.floor,
                              list(avoidance.world) if avoidance is not None else (),
                              NAV_CLOUD_SIGMA_M if estimated else (0.0, 0.0), scenario.world.seed)
 
@@ -568,7 +589,9 @@ def prepare_mission(scenario: Scenario, paths: list[str]) -> PreparedFlight:
                           f"waypoints closer together")
     terrain = LocalTerrain.from_dem(dem, frame, n_range, e_range, spacing_m=spacing)
     notes += terrain_notes(terrain, spacing)
-    ground = [float(terrain.elevation(n, e)) for n, e in ne]
+    sensing = _sensing(scenario, dem, terrain, frame, n_range, e_range, spacing)
+    terrain, plan = sensing.map, sensing.plan
+    ground = [float(terrain.elevation(n, e)) for n, e in ne]  # the map's: waypoint altitudes as the vehicle knows
     home_alt = float(home[2]) if home is not None else ground[0]
     agl = [None] + [_leg_agl(p, g, home_alt, route_cfg.agl_m, source) for p, g in zip(points[1:], ground[1:])]
     speeds = [None] + [p.speed_mps or v_default for p in points[1:]]
@@ -610,23 +633,24 @@ def prepare_mission(scenario: Scenario, paths: list[str]) -> PreparedFlight:
         "waypoints": _waypoint_docs(points, ne, legs),
     }
     settings.update(_guidance_settings(scenario, notes))
-    avoidance = build_obstacles(scenario, terrain, frame, legs[0].route, mpc,
-                                points=[(p.label(source), pt) for p, pt in zip(points, ne)])
+    avoidance = build_obstacles(scenario, plan, frame, legs[0].route, mpc,
+                                points=[(p.label(source), pt) for p, pt in zip(points, ne)], ground=sensing.truth)
     if avoidance is not None:
         notes += avoidance.import_notes
         settings["obstacles"] = _obstacle_settings(scenario, avoidance)
     from noe.obstacles import ObstacleAvoidance
 
     for leg in legs:
-        leg.reference = build_reference(scenario, terrain, frame, leg.route)
-        leg.speed = _speed_adaptation(scenario, terrain, leg.route)
+        leg.reference = build_reference(scenario, plan, frame, leg.route)
+        leg.speed = _speed_adaptation(scenario, plan, leg.route, sensing.sight)
         if avoidance is not None:  # the same obstacles, guided toward this leg's goal at its speed and height
             leg.obstacles = (avoidance if leg.index == 1 else
-                             ObstacleAvoidance(avoidance.world, terrain, leg.route.goal_ne, leg.route.speed_mps,
+                             ObstacleAvoidance(avoidance.world, plan, leg.route.goal_ne, leg.route.speed_mps,
                                                leg.route.agl_m, mpc.dt * mpc.update_steps, avoidance.cfg))
+    truth = _truth_setup(scenario, sensing, avoidance, settings)
     first = legs[0]
     return PreparedFlight(scenario, terrain, frame, first.route, mpc, params, time_limit, settings, first.obstacles,
-                          first.reference, first.speed, notes, legs=legs, waypoints=points)
+                          first.reference, first.speed, notes, legs=legs, waypoints=points, truth=truth)
 
 
 def _waypoint_docs(points: list[MissionPoint], ne, legs: list[Leg]) -> list[dict]:
@@ -819,7 +843,8 @@ def fly_mission(prepared: PreparedFlight, progress=None) -> RunResult:
                             time_limit_s=limit, settings=prepared.settings, progress=report,
                             reference=leg.reference, obstacles=leg.obstacles, supervise=sc.sim.supervisor,
                             speed=leg.speed, plant=plant, navigation=navigation, entry=sc.sim.entry,
-                            plant_start=sc.world.truth_start)
+                            plant_start=sc.world.truth_start, truth=prepared.truth,
+                            continue_sensing=leg.index > 1)  # the fused map carries what earlier legs saw
         results.append(r)
         if not r.status.ok:
             break
@@ -829,9 +854,17 @@ def fly_mission(prepared: PreparedFlight, progress=None) -> RunResult:
     route = {"start_ne": [wps[0]["n"], wps[0]["e"]], "goal_ne": [wps[-1]["n"], wps[-1]["e"]],
              "capture_radius_m": sc.route.capture_radius_m, "agl_m": legs[0].route.agl_m,
              "speed_mps": legs[0].route.speed_mps, "length_m": total, "waypoints": wps}
-    return join_legs(results, n_legs=len(legs), waypoints_latlon=[(w["lat"], w["lon"]) for w in wps], route=route,
-                     settings=prepared.settings,
-                     obstacles_sensed=len(sensed) if any(leg.obstacles is not None for leg in legs) else None)
+    joined = join_legs(results, n_legs=len(legs), waypoints_latlon=[(w["lat"], w["lon"]) for w in wps],
+                       route=route, settings=prepared.settings,
+                       obstacles_sensed=len(sensed) if any(leg.obstacles is not None for leg in legs) else None)
+    if prepared.truth is not None:  # over the whole mission, against each sample's leg AGL
+        from noe.sim.closed_loop import truth_summary
+
+        agl = np.concatenate([np.full(len(r.t) - (i < len(results) - 1), float(r.route["agl_m"]))
+                              for i, r in enumerate(results)])
+        plan_map = prepared.truth.map if prepared.truth.map is not None else prepared.terrain
+        joined.summary["truth"] = truth_summary(joined, prepared.truth, plan_map, agl)
+    return joined
 
 
 def _span(values, fmt="{:g}") -> str:

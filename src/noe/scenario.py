@@ -399,9 +399,6 @@ def check_truth(scenario: "Scenario") -> None:
                                       (_key_name("terrain", "map_error"), t.map_error != "none")) if there]
     if len(given) > 1:
         raise ConfigError(f"the truth terrain is given twice, by {' and by '.join(given)}: keep one of them")
-    if t.has_truth and scenario.route.is_mission:
-        raise ConfigError("[terrain] truth_dem / map_reduce / map_error / lidar fly a start-goal route only, not a "
-                          "mission of waypoints yet: give [route] start and goal, or remove those keys")
 
 
 def check_waypoint_value(key: str, value: float | None, where: str) -> None:

@@ -117,11 +117,33 @@ def test_bad_truth_settings_are_refused_with_the_key(terrain, match):
         prepare_flight(scenario_from_dict(doc))
 
 
-def test_truth_keys_with_a_mission_are_refused():
-    doc = {"terrain": {"lidar": True}, "route": {"waypoint": [{"lat": 36.2894, "lon": -84.2291},
-                                                              {"lat": 36.3128, "lon": -84.2124}]}}
-    with pytest.raises(ConfigError, match="start-goal route only"):
-        prepare_flight(scenario_from_dict(doc))
+def test_a_mission_flies_over_the_truth_with_one_fused_map_for_all_its_legs(tmp_path):
+    """Two legs (a 45° corner) on the demo terrain with a DTED0-class map error and the LIDAR: the truth
+    decides, and the second leg keeps the fused map (and the LIDAR stream) of the first."""
+    doc = {"terrain": {"dem": ["embedded:jacksboro"], "map_error": "dted0", "lidar": True},
+           "world": {"seed": 3},
+           "route": {"speed_kts": 20.0, "waypoint": [{"lat": 36.2894, "lon": -84.2291},
+                                                     {"lat": 36.2919, "lon": -84.2260},
+                                                     {"lat": 36.2955, "lon": -84.2260}]}}
+    p = prepare_flight(scenario_from_dict(doc))
+    assert len(p.legs) == 2 and p.truth is not None and p.truth.lidar is not None
+    assert p.settings["truth"]["map_error"] == "dted0"
+    assert all(leg.reference.terrain is p.truth.fused for leg in p.legs)  # the legs plan on the fused map
+    r = fly_prepared(p)
+    assert r.status.ok, r.message
+    assert [leg["status"] for leg in r.summary["legs"]] == ["reached_goal", "reached_goal"]
+    t = r.summary["truth"]
+    assert t["min_truth_clearance_m"] == pytest.approx(r.summary["min_clearance_m"]) and t["min_truth_clearance_m"] > 3
+    np.testing.assert_allclose(r.terrain, p.truth.terrain.elevation(r.x[:, 9], r.x[:, 10]), atol=1e-9)
+    np.testing.assert_allclose(r.map_terrain, p.terrain.elevation(r.x[:, 9], r.x[:, 10]), atol=1e-9)
+    assert r.fused_terrain.shape == r.t.shape
+    # One scan per 0.1 s over the whole mission, less the ≤ 4 a leg takes after its last MPC update: the fused
+    # map was not reset at the corner (the second leg alone would have fused fewer than its own duration's).
+    second = r.summary["legs"][1]
+    assert r.t[-1] / 0.1 - 4 * 2 <= t["lidar_scans"] <= r.t[-1] / 0.1 + 2
+    assert t["lidar_scans"] > (second["end_time_s"] - second["start_time_s"]) / 0.1 + 50
+    assert t["agl_error_vs_truth_mean_abs_m"] < 1.0 < t["agl_error_vs_map_mean_abs_m"]
+    assert t["update_ms_median"] > t["fusion_ms_median"] > 0
 
 
 def test_cli_refusals_exit_2_and_write_nothing(tmp_path):

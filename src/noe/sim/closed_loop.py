@@ -325,11 +325,12 @@ class TruthSetup:
     seed: int = 0
 
 
-def truth_summary(result, setup: TruthSetup, plan_map, agl_m: float, lidar_ms, fuse_ms, update_ms=((), ())) -> dict:
+def truth_summary(result, setup: TruthSetup, plan_map, agl_m) -> dict:
     """The ``truth`` block of summary.json: the map's error under the track, clearance and AGL against the
     truth beside the map-only AGL, what the LIDAR fused and how close the fused map came to the truth.
 
-    Times (ms, medians): ``lidar_scan_ms_median`` one simulated scan's cast; ``fusion_ms_median`` an
+    ``agl_m``: the AGL flown for (m; one number, or one per sample for a mission's legs).  Times (ms,
+    medians, from ``result.sensing_ms``): ``lidar_scan_ms_median`` one simulated scan's cast; ``fusion_ms_median`` an
     update's fusion (its scans + spreading + spline); ``update_ms_median`` the whole update on board
     (fusion + reference + MPC iteration), ``update_with_cast_ms_median`` that + the period's casts (the
     sensor's simulation, done on the same core here)."""
@@ -373,13 +374,11 @@ def truth_summary(result, setup: TruthSetup, plan_map, agl_m: float, lidar_ms, f
             df = fused.elevation(n[under], e[under]) - truth_ground[under]
             out["fused_rms_vs_truth_under_track_seen_m"] = float(np.sqrt(np.mean(df ** 2)))
             out["map_rms_vs_truth_under_track_seen_m"] = float(np.sqrt(np.nanmean(err[under] ** 2)))
-    if lidar_ms:
-        out["lidar_scan_ms_median"] = float(np.median(lidar_ms))
-    if fuse_ms:
-        out["fusion_ms_median"] = float(np.median(fuse_ms))
-    if len(update_ms[0]):
-        out["update_ms_median"] = float(np.median(update_ms[0]))
-        out["update_with_cast_ms_median"] = float(np.median(update_ms[1]))
+    times = result.sensing_ms or {}
+    for key, name in (("cast", "lidar_scan_ms_median"), ("fusion", "fusion_ms_median"),
+                      ("update", "update_ms_median"), ("update_cast", "update_with_cast_ms_median")):
+        if len(times.get(key, ())):
+            out[name] = float(np.median(times[key]))
     return out
 
 
@@ -405,6 +404,7 @@ def run_closed_loop(
     truth: TruthSetup | None = None,
     entry: str = "level",
     plant_start: str = "model_trim",
+    continue_sensing: bool = False,
 ) -> RunResult:
     """Fly ``route`` over ``terrain``; never raises for a flight outcome.
 
@@ -430,9 +430,11 @@ def run_closed_loop(
     true state).  ``truth`` (a :class:`TruthSetup`) separates the terrain met from the map planned on
     (issue 13): ``terrain`` is then the map, the exit checks, the recorder and the metrics use the
     truth, and its LIDAR (if any) updates its fused map at every update (None: today's loop, the
-    map is the truth).  ``entry`` (``ENTRY_FORMS``) the start when ``x0`` is not given: "level" (the
-    thesis') or "on_path" (:func:`path_start`); ``plant_start`` (``PLANT_STARTS``) whether a truth plant with
-    its own trim (``plant.trim_at``) starts there, its disturbance estimate settled, or in the model's trim.
+    map is the truth); the fused map and the LIDAR's noise stream start afresh unless
+    ``continue_sensing`` (a mission's later legs: the map keeps what the earlier legs saw).
+    ``entry`` (``ENTRY_FORMS``) the start when ``x0`` is not given: "level" (the thesis') or "on_path"
+    (:func:`path_start`); ``plant_start`` (``PLANT_STARTS``) whether a truth plant with its own trim
+    (``plant.trim_at``) starts there, its disturbance estimate settled, or in the model's trim.
     A controller whose config has ``command_delay_steps`` d > 0 (:class:`MPCConfig`) has the actuators'
     transport delay compensated (:mod:`noe.control.delay`): the guidance, the controller and its inner
     loop work from the state at which the command will act, predicted through the d commands in flight.
@@ -503,10 +505,11 @@ def run_closed_loop(
     clouds, lidar_ms, fuse_ms = [], [], []
     update_ms = ([], [])  # per MPC update with the LIDAR: (fusion + reference + MPC, + the period's casts) ms
     cast_ms_period = 0.0
-    if fused is not None:
+    if fused is not None and not continue_sensing:
         fused.reset()
     if lidar is not None:
-        lidar.reset(np.random.default_rng(truth.seed))
+        if not continue_sensing:
+            lidar.reset(np.random.default_rng(truth.seed))
         scan_every = max(1, round(1.0 / (lidar.rate_hz * controller.dt)))
     rec = FlightRecorder(None if fused is None else (
         lambda x: float(fused.elevation(x[State.N], x[State.E])) if bool(fused.contains(x[State.N], x[State.E]))
@@ -641,5 +644,6 @@ def run_closed_loop(
         result.summary["estimation"] = navigation.summary()
     if truth is not None:
         result.map_terrain = _map_under(plan_map, result.x)
-        result.summary["truth"] = truth_summary(result, truth, plan_map, route.agl_m, lidar_ms, fuse_ms, update_ms)
+        result.sensing_ms = {"cast": lidar_ms, "fusion": fuse_ms, "update": update_ms[0], "update_cast": update_ms[1]}
+        result.summary["truth"] = truth_summary(result, truth, plan_map, route.agl_m)
     return result

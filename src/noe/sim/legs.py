@@ -23,7 +23,7 @@ import re
 import numpy as np
 
 from noe.sim.metrics import cross_track, flight_summary
-from noe.sim.result import MPC_COLUMNS, RunResult
+from noe.sim.result import MPC_COLUMNS, TERRAIN_COLUMNS, RunResult
 from noe.vehicle import State
 
 _TIME = re.compile(r"t = (-?\d+(?:\.\d+)?) s")
@@ -86,6 +86,11 @@ def join_legs(results: list[RunResult], *, n_legs: int | None = None, waypoints_
                        latlon=cat(lambda r: r.latlon), mpc=mpc, status=last.status, message=message,
                        settings=settings if settings is not None else results[0].settings, route=route_doc)
     joined.obstacles = list(results[0].obstacles)  # every leg flies through the same obstacle world
+    for name in TERRAIN_COLUMNS:  # with a truth terrain: the map (and fused map) under the vehicle
+        if all(getattr(r, name) is not None for r in results):
+            setattr(joined, name, cat(lambda r, name=name: getattr(r, name)))
+    if all(r.sensing_ms is not None for r in results):
+        joined.sensing_ms = {k: [v for r in results for v in r.sensing_ms[k]] for k in results[0].sensing_ms}
     agl_ref = cat(lambda r: np.full(len(r.t), float(r.route["agl_m"])))
     xt = cat(lambda r: cross_track(r.x[:, State.N], r.x[:, State.E], r.route["start_ne"], r.route["goal_ne"]))
     summary = flight_summary(joined, agl_ref, min(float(r.summary["min_clearance_m"]) for r in results),
@@ -99,6 +104,9 @@ def join_legs(results: list[RunResult], *, n_legs: int | None = None, waypoints_
     if adapted:
         summary["speed_adaptation"] = {"updates_slowed": sum(int(a["updates_slowed"]) for a in adapted),
                                        "min_speed_mps": _least(a["min_speed_mps"] for a in adapted)}
+        if all("updates_sight_limited" in a for a in adapted):
+            summary["speed_adaptation"]["updates_sight_limited"] = sum(int(a["updates_sight_limited"])
+                                                                        for a in adapted)
     summary["legs"] = [leg_entry(i + 1, r, float(off), waypoints_latlon) for i, (r, off) in
                        enumerate(zip(results, offsets))]
     joined.summary = summary

@@ -78,6 +78,7 @@ class RunResult:
     navigation: dict | None = None  # the estimator's log, columns of noe.world.navigation.LOG_COLUMNS
     map_terrain: np.ndarray | None = None  # (T,) m MSL: the planning map under the vehicle (runs with a truth)
     fused_terrain: np.ndarray | None = None  # (T,) m MSL: the fused map under it at that time (with the LIDAR)
+    sensing_ms: dict | None = None  # with a truth: "cast", "fusion", "update", "update_cast" times (ms; not saved)
 
     @property
     def h(self) -> np.ndarray:
