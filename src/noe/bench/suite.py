@@ -9,6 +9,7 @@ from noe.bench import peers as peer_bench
 from noe.bench.campaign import run_campaign_bench
 from noe.bench.flight import DEFAULT_SCENARIO, THESIS_BASIS_MPC_S, THESIS_STANDARD_MPC_S, fly, prepare, replay
 from noe.bench.machine import load_average, machine_name
+from noe.bench.sensing import run_sensing
 from noe.bench.world import run_world
 from noe.control.qp import installed_solvers
 from noe.text import plural
@@ -50,6 +51,7 @@ def run(scenario: Path = DEFAULT_SCENARIO, quick: bool = False, seconds: float |
                        seconds=min(standard_seconds, 0.5 if quick else 5.0))
 
     world = run_world(prepared, seconds=world_seconds, progress=say)
+    sensing = run_sensing(seconds=2.0 if quick else 60.0, progress=say)
 
     solvers = {}
     for form, flight in (("basis", basis), ("standard", standard)):
@@ -110,6 +112,8 @@ def run(scenario: Path = DEFAULT_SCENARIO, quick: bool = False, seconds: float |
         # The cost of the world (issue 12): truth plant and navigation per control step, and the closed
         # loop with the moderate preset beside the calm one and the >= 50x real-time target.
         "world": world,
+        # The cost of sensing the terrain (issue 13): the LIDAR's cast and the fused map in the MPC update.
+        "sensing": sensing,
         "campaign": run_campaign_bench(quick=quick, progress=say),  # issue 15: per-core and Dask 2-vs-1 throughput
     }
     for peer in peer_figs.values():  # against our iteration on the same (peer-length) flight
