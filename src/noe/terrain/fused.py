@@ -77,6 +77,13 @@ class FusionInfo:
     cells_updated: int
 
 
+def _union(box: list[int] | None, other: list[int]) -> list[int]:
+    """The node box [i0, i1, j0, j1] (inclusive) covering ``box`` (None: nothing yet) and ``other``."""
+    if box is None:
+        return list(other)
+    return [min(box[0], other[0]), max(box[1], other[1]), min(box[2], other[2]), max(box[3], other[3])]
+
+
 @dataclass
 class _SpreadLattice:
     """The innovation spreading's block lattice (:meth:`FusedElevationMap.spread`): b × b nodes per block.
@@ -249,9 +256,7 @@ class FusedElevationMap(TerrainSurface):
         box = [int(ii.min()), int(ii.max()), int(jj.min()), int(jj.max())]
         self._mark_dirty(box)
         if self._lattice is not None:
-            sb = self._spread_box
-            self._spread_box = box if sb is None else [min(sb[0], box[0]), max(sb[1], box[1]),
-                                                       min(sb[2], box[2]), max(sb[3], box[3])]
+            self._spread_box = _union(self._spread_box, box)
         return FusionInfo(int(on.sum()), off, int(hit.size))
 
     def spread(self) -> None:
@@ -318,11 +323,7 @@ class FusedElevationMap(TerrainSurface):
 
     def _mark_dirty(self, box) -> None:
         """Nodes [i0, i1, j0, j1] (inclusive) changed: the spline refresh covers them."""
-        if self._dirty is None:
-            self._dirty = list(box)
-        else:
-            self._dirty = [min(self._dirty[0], box[0]), max(self._dirty[1], box[1]),
-                           min(self._dirty[2], box[2]), max(self._dirty[3], box[3])]
+        self._dirty = _union(self._dirty, box)
 
     def refresh(self) -> None:
         """Bring the spline up to date with the node heights (the changed window only; module docstring)."""
