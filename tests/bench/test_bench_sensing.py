@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import math
 
-from noe.bench.report import sensing_lines, sensing_markdown
-from noe.bench.sensing import UPDATE_BUDGET_MS, run_sensing
+from noe.bench.sensing import UPDATE_BUDGET_MS, run_sensing, sensing_lines, sensing_markdown
 
 
 def test_sensing_section_keeps_its_bookkeeping():

@@ -19,6 +19,10 @@ this runs:
   navigation (sensors + error-state KF), per control step; the closed loop's
   real-time factor with ``[world] preset = "moderate"`` beside the calm one
   and the issue's target (≥ 50×);
+* the cost of sensing the terrain (``noe.bench.sensing``): a Mt. Adams flight
+  with the ``dted0`` map error, the LIDAR and the fused map beside the same
+  route map-only — the scan's cast, the update's fusion, the whole update on
+  board and with the casts, against the issue's 5 ms budget;
 * every installed QP solver on the same recorded QP sequence of both forms;
 * peers (optional, ``pip install 'noe[peers]'``): nonlinear MPCs of the same
   helicopter, cost, horizon and constraints built with do-mpc and with CasADi
@@ -30,6 +34,7 @@ Modules, each importing only those above it:
     noe.bench.flight    the thesis' figures, one timed flight, recorded QPs and their replay
     noe.bench.peers     the do-mpc and CasADi nonlinear MPC peers
     noe.bench.world     the cost of the world: truth plant, navigation, closed loop with ``moderate``
+    noe.bench.sensing   the cost of sensing the terrain: LIDAR cast, fusion, the whole update
     noe.bench.suite     ``run``: every figure, as one JSON-ready dict
     noe.bench.report    ``report`` (text) and ``markdown`` (the README's Performance tables)
 

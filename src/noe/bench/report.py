@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from noe.bench.sensing import sensing_lines, sensing_markdown
 from noe.control.mpc import PROFILE_STAGES
 from noe.studies.common import md_table
 from noe.text import plural
@@ -76,36 +77,6 @@ def report(fig: dict) -> str:
 
 def _verdict(factor: float, target: float, times: str = "x") -> str:
     return "met" if factor >= target else f"not met, {target / factor:.1f}{times} short"
-
-
-def _sensing_rows(s: dict) -> list[tuple[str, float | None]]:
-    return [("one scan's ray cast (simulated sensor)", s["cast_ms_median"]),
-            ("fusion: the update's scans + spreading + spline", s["fusion_ms_median"]),
-            ("MPC iteration, sensed flight", s["sensed_mpc_iteration_ms"]["median"]),
-            ("MPC iteration, map-only flight", s["map_only_mpc_iteration_ms"]["median"]),
-            ("whole update on board (fusion + reference + MPC)", s["update_ms_median"]),
-            ("  + the period's casts", s["update_with_cast_ms_median"])]
-
-
-def _budget(s: dict) -> str:
-    u, b = s["update_ms_median"], s["budget_ms"]
-    return f"budget {b:g} ms: " + ("met" if u <= b else f"not met, {u / b:.1f}x over")
-
-
-def sensing_lines(s: dict) -> list[str]:
-    """The cost of sensing the terrain (``noe.bench.sensing``) as text lines."""
-    out = [f"the cost of sensing the terrain (Mt. Adams, {s['map_error']} map error + LIDAR, {s['speed_kts']:g} kts, "
-           f"{s['seconds']:g} s; {s['sensed_status']} / map-only {s['map_only_status']}), median ms:"]
-    out += [f"  {label:52s}{v:10.3f}" if v is not None else f"  {label:52s}{'-':>10s}" for label, v in _sensing_rows(s)]
-    return out + [f"  {_budget(s)}"]
-
-
-def sensing_markdown(s: dict) -> list[str]:
-    """The cost of sensing the terrain as the README's paragraph and table (markdown lines)."""
-    return [f"The cost of sensing the terrain (issue 13; Mt. Adams, `{s['map_error']}` map error, LIDAR and fused "
-            f"map, {s['speed_kts']:g} kts, {s['seconds']:g} s of flight), median per MPC update:", "",
-            md_table(["", "median ms"], [[label.strip(), _ms(v)] for label, v in _sensing_rows(s)], align="lr"),
-            "", f"The whole update on board against the issue's {_budget(s)}."]
 
 
 def world_lines(w: dict) -> list[str]:

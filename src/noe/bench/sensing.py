@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import copy
 
+from noe.studies.common import md_table
+
 SENSING_ROUTE = ([46.1934, -121.4974], [46.1610, -121.4974])
 """Start and goal (lat, lon deg) of the flights: ``scenarios/mt_adams.toml``'s 3.6 km down the south flank."""
 SENSING_SPEED_KTS = 20.0
@@ -61,6 +63,37 @@ def run_sensing(seconds: float = 60.0, speed_kts: float = SENSING_SPEED_KTS, see
     }
 
 
+def _sensing_rows(s: dict) -> list[tuple[str, float | None]]:
+    return [("one scan's ray cast (simulated sensor)", s["cast_ms_median"]),
+            ("fusion: the update's scans + spreading + spline", s["fusion_ms_median"]),
+            ("MPC iteration, sensed flight", s["sensed_mpc_iteration_ms"]["median"]),
+            ("MPC iteration, map-only flight", s["map_only_mpc_iteration_ms"]["median"]),
+            ("whole update on board (fusion + reference + MPC)", s["update_ms_median"]),
+            ("  + the period's casts", s["update_with_cast_ms_median"])]
+
+
+def _budget(s: dict) -> str:
+    u, b = s["update_ms_median"], s["budget_ms"]
+    return f"budget {b:g} ms: " + ("met" if u <= b else f"not met, {u / b:.1f}x over")
+
+
+def sensing_lines(s: dict) -> list[str]:
+    """The cost of sensing the terrain (``noe.bench.sensing``) as text lines."""
+    out = [f"the cost of sensing the terrain (Mt. Adams, {s['map_error']} map error + LIDAR, {s['speed_kts']:g} kts, "
+           f"{s['seconds']:g} s; {s['sensed_status']} / map-only {s['map_only_status']}), median ms:"]
+    out += [f"  {label:52s}{v:10.3f}" if v is not None else f"  {label:52s}{'-':>10s}" for label, v in _sensing_rows(s)]
+    return out + [f"  {_budget(s)}"]
+
+
+def sensing_markdown(s: dict) -> list[str]:
+    """The cost of sensing the terrain as the README's paragraph and table (markdown lines)."""
+    rows = [[label.strip(), "–" if v is None else f"{v:.2f}"] for label, v in _sensing_rows(s)]
+    return [f"The cost of sensing the terrain (issue 13; Mt. Adams, `{s['map_error']}` map error, LIDAR and fused "
+            f"map, {s['speed_kts']:g} kts, {s['seconds']:g} s of flight), median per MPC update:", "",
+            md_table(["", "median ms"], rows, align="lr"), "",
+            f"The whole update on board against the issue's {_budget(s)}."]
+
+
 def main(argv=None) -> int:
     """``python -m noe.bench.sensing [--seconds S]``: the sensing section alone, as text (``--json``: the figures)."""
     import argparse
@@ -68,7 +101,6 @@ def main(argv=None) -> int:
     import sys
 
     from noe.bench.machine import load_average, machine_name
-    from noe.bench.report import sensing_lines
 
     ap = argparse.ArgumentParser(prog="python -m noe.bench.sensing", description=main.__doc__)
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated s of each flight [60]")
