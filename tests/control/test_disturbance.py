@@ -422,3 +422,32 @@ def test_own_trim_start_begins_with_the_estimate_settled_and_no_transient():
     step = fly("model_trim")
     assert step.summary["plant_start"]["form"] == "model_trim"
     assert float(np.max(np.abs(step.agl - ROUTE.agl_m))) > 0.5
+
+
+def test_the_compiled_window_residual_is_the_loop_written_out():
+    """The window's residual (compiled) against the same sums in Python: the model's step from each
+    measured state by ``model_step`` (controls saturated as the plant does), the velocity rotated by
+    body_to_ned (numpy), and the rates.  Agreement to 1e-12 m/s (round-off of 10 summed terms: the
+    compiled rotation sums each row's products left to right, numpy's matmul in its own order)."""
+    from noe.control.disturbance import RATES, _window_residual, model_step
+
+    params = HelicopterParams()
+    x0, u0 = trim_forward(12.0, 0.4, params)
+    rng = np.random.default_rng(7)
+    states = np.array(x0) + rng.normal(0.0, 0.05, (11, 12))
+    applied = np.array(u0) + rng.normal(0.0, 0.3, (10, 4))  # some beyond the limits: saturated
+    assert np.any(applied < params.u_min) or np.any(applied > params.u_max)
+    bias = (0.3, -0.2, 0.5, 0.01, -0.02, 0.03)
+    dv, dw = _window_residual(states, applied, params.packed, params.u_min, params.u_max, 0.05, bias)
+    dv_ref, dw_ref = np.zeros(3), np.zeros(3)
+    for k in range(10):
+        x_hat = model_step(states[k], applied[k], params.packed, params.u_min, params.u_max, 0.05, bias)
+        x_next = states[k + 1]
+        R = body_to_ned(x_next[State.PHI], x_next[State.THETA], x_next[State.PSI])
+        R_hat = body_to_ned(x_hat[State.PHI], x_hat[State.THETA], x_hat[State.PSI])
+        dv_ref += R @ x_next[[State.U, State.V, State.W]] - R_hat @ x_hat[[State.U, State.V, State.W]]
+        dw_ref += x_next[RATES] - x_hat[RATES]
+    assert np.max(np.abs(dv - dv_ref)) < 1e-12
+    assert np.max(np.abs(dw - dw_ref)) < 1e-12
+    assert np.max(np.abs(dv_ref)) > 0.1  # a window with a real misfit, not zeros against zeros
+    np.testing.assert_allclose(velocity_ned(x_next), R @ x_next[[State.U, State.V, State.W]], rtol=0, atol=1e-12)

@@ -81,11 +81,11 @@ states — so it is tested alone (closed-form cases in
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from noe.vehicle import HelicopterParams, State
-from noe.vehicle.kernels import NU, ZERO_BIAS, ZERO_WIND, rk4_step
-from noe.vehicle.trim import body_to_ned
+from noe.vehicle.kernels import NU, X_P, ZERO_BIAS, ZERO_WIND, ground_velocity, rk4_step
 
 DISTURBANCE_FORMS = ("estimate", "estimate+moment", "off")
 """``MPCConfig.disturbance``: "estimate" (offset-free: predict with the estimated NED acceleration,
@@ -150,8 +150,8 @@ def moment_limits(params: HelicopterParams, share: float = MOMENT_LIMIT_SHARE) -
 
 
 def velocity_ned(x: np.ndarray) -> np.ndarray:
-    """Ground velocity (3, NED, m/s) of state x: R_bn V."""
-    return body_to_ned(x[State.PHI], x[State.THETA], x[State.PSI]) @ x[[State.U, State.V, State.W]]
+    """Ground velocity (3, NED, m/s) of state x: R_bn V (the compiled ``ground_velocity``)."""
+    return np.array(ground_velocity(np.asarray(x, dtype=float)))
 
 
 class DisturbanceEstimator:
@@ -235,12 +235,8 @@ class DisturbanceEstimator:
         self.forget()
         if not complete:
             return None
-        after = states[1:] + [np.asarray(x, dtype=float)]
-        dv, dw = np.zeros(3), np.zeros(3)
-        for x_k, u_k, x_next in zip(states, applied, after):
-            x_hat = self.step_prediction(x_k, u_k)
-            dv += velocity_ned(x_next) - velocity_ned(x_hat)
-            dw += x_next[RATES] - x_hat[RATES]
+        dv, dw = _window_residual(np.array(states + [np.asarray(x, dtype=float)]), np.array(applied), self.pars,
+                                  self.u_min, self.u_max, self.dt, self.bias)
         if not (np.all(np.isfinite(dv)) and np.all(np.isfinite(dw))):
             return None
         period = len(applied) * self.dt
@@ -284,6 +280,29 @@ def model_step(x: np.ndarray, u: np.ndarray, pars, u_min: np.ndarray, u_max: np.
     out = np.array(x, dtype=float)
     rk4_step(out, np.clip(u, u_min, u_max), dt, pars, ZERO_WIND, out, tuple(float(v) for v in bias))
     return out
+
+
+@numba.njit(cache=True)
+def _window_residual(states, applied, pars, u_min, u_max, dt, bias):
+    """Σ_k over a window of the velocity and rate misfits of :func:`model_step`: states (n + 1, 12) the
+    measured states at the window's control steps and its end, applied (n, 4) the controls flown from
+    them; returns (dv (3, NED m/s), dw (3, body rad/s)) with dv = Σ R_bn V(x_k+1) − R_bn V(x̂_k+1),
+    dw = Σ ω(x_k+1) − ω(x̂_k+1), x̂_k+1 the model's step from x_k (the window's loop, compiled)."""
+    dv, dw = np.zeros(3), np.zeros(3)
+    x_hat, u = np.empty(states.shape[1]), np.empty(applied.shape[1])
+    for k in range(applied.shape[0]):
+        for i in range(u.shape[0]):  # np.clip's saturation (a NaN passes through, as there)
+            u[i] = applied[k, i]
+            if u[i] < u_min[i]:
+                u[i] = u_min[i]
+            elif u[i] > u_max[i]:
+                u[i] = u_max[i]
+        rk4_step(states[k], u, dt, pars, ZERO_WIND, x_hat, bias)
+        v_next, v_hat = ground_velocity(states[k + 1]), ground_velocity(x_hat)
+        for i in range(3):
+            dv[i] += v_next[i] - v_hat[i]
+            dw[i] += states[k + 1, X_P + i] - x_hat[X_P + i]
+    return dv, dw
 
 
 def _limited(v: np.ndarray, limit: float) -> np.ndarray:

@@ -85,6 +85,10 @@ class ReferenceHorizon:
         """Stacked tracked outputs [n, e, h, ψ], shape (N_P + 1, 4)."""
         return np.column_stack([self.n, self.e, self.h, self.psi])
 
+    def output_row(self, k: int) -> np.ndarray:
+        """Sample k of :meth:`outputs` (4,): [n, e, h, ψ], without stacking the whole horizon."""
+        return np.array([self.n[k], self.e[k], self.h[k], self.psi[k]])
+
 
 class StraightLineReference:
     """Straight line from the current position to the goal, redrawn every update.

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -249,24 +250,26 @@ class FlightRecorder:
 
 
 # ------------------------------------------------------------------ exit checks
-# Each returns (RunStatus, message) when the flight ends there, else None.
+# Each returns (RunStatus, message) when the flight ends there, else None.  ``where`` is a callable giving
+# the location text (", at n = …"): formatted only when the flight ends (the geodetic conversion it makes
+# was a third of the loop's time when it was formatted at every step).
 
 def reached_goal(x, t, goal, route: Route):
-    to_goal = float(np.hypot(*(goal - x[[State.N, State.E]])))
+    to_goal = math.hypot(goal[0] - x[State.N], goal[1] - x[State.E])
     if to_goal <= route.capture_radius_m:
         return RunStatus.REACHED_GOAL, f"reached the goal ({to_goal:.1f} m from it) at t = {t:.2f} s"
     return None
 
 
 def diverged(x_next, t, where):
-    if not np.all(np.isfinite(x_next)) or max(abs(x_next[State.PHI]), abs(x_next[State.THETA])) > ATTITUDE_LIMIT_RAD:
-        return RunStatus.DIVERGED, f"non-finite state or attitude beyond ±80° at t = {t:.2f} s{where}"
+    if not np.isfinite(x_next).all() or max(abs(x_next[State.PHI]), abs(x_next[State.THETA])) > ATTITUDE_LIMIT_RAD:
+        return RunStatus.DIVERGED, f"non-finite state or attitude beyond ±80° at t = {t:.2f} s{where()}"
     return None
 
 
 def ground_collision(clearance, t, where):
     if clearance < 0.0:
-        return RunStatus.GROUND_COLLISION, f"ground collision (clearance {clearance:.2f} m) at t = {t:.2f} s{where}"
+        return RunStatus.GROUND_COLLISION, f"ground collision (clearance {clearance:.2f} m) at t = {t:.2f} s{where()}"
     return None
 
 
@@ -285,14 +288,14 @@ def obstacle_collision(world, x_prev, x, t, recorder: FlightRecorder, where):
     if per[hit] < 0.0:
         ob = world.obstacles[hit]
         return (RunStatus.OBSTACLE_COLLISION,
-                f"obstacle collision with {ob.kind} {ob.name} (clearance {per[hit]:.2f} m) at t = {t:.2f} s{where}")
+                f"obstacle collision with {ob.kind} {ob.name} (clearance {per[hit]:.2f} m) at t = {t:.2f} s{where()}")
     return None
 
 
 def missed_goal(x, t, goal, route_unit, route: Route, where):
-    along = float(np.dot(goal - x[[State.N, State.E]], route_unit))
+    along = (goal[0] - x[State.N]) * route_unit[0] + (goal[1] - x[State.E]) * route_unit[1]
     if along < -route.capture_radius_m:
-        return RunStatus.MISSED_GOAL, f"passed the goal outside the capture radius at t = {t:.2f} s{where}"
+        return RunStatus.MISSED_GOAL, f"passed the goal outside the capture radius at t = {t:.2f} s{where()}"
     return None
 
 
@@ -529,106 +532,110 @@ def run_closed_loop(
     plan, ref_h = None, None
     u = u_start.copy()  # control held when an update fails: the last applied (the start's trim before the first)
     t, end = 0.0, None
-    try:
-        ground = float(_elevations(met, x[[State.N]], x[[State.E]])[0])  # as min_clearance_between records it
-        for k in range(n_max + 1):
-            j = k % n_u
-            xm = x if navigation is None else navigation.x_hat  # what the navigation says now
-            # what the guidance and the controller work from: the state when this step's command acts
-            xc = xm if delay is None else delay.lead(xm, getattr(controller, "bias", ZERO_BIAS))
-            if lidar is not None and k % scan_every == 0:  # a scan from the true pose, georeferenced by xm
-                w0 = time.perf_counter()
-                clouds.append(lidar.scan(x[[State.N, State.E, State.D]], x[[State.PHI, State.THETA, State.PSI]], t,
-                                         nav_pos_ned=xm[[State.N, State.E, State.D]],
-                                         nav_euler=xm[[State.PHI, State.THETA, State.PSI]]))
-                lidar_ms.append(1e3 * (time.perf_counter() - w0))
-                cast_ms_period += lidar_ms[-1]
-            if j == 0:
-                fuse_now = 0.0
-                if fused is not None and clouds:  # the scans since the last update, into the plan terrain
+    # The whole loop under quiet_fp: a non-finite value is caught and named by its checks (diverged,
+    # the QP health, the MPC), so numpy's overflow / invalid warnings would be noise (entering the
+    # context once, not twice per control step: 30 µs a step).
+    with quiet_fp():
+        try:
+            ground = float(_elevations(met, x[[State.N]], x[[State.E]])[0])  # as min_clearance_between records it
+            for k in range(n_max + 1):
+                j = k % n_u
+                xm = x if navigation is None else navigation.x_hat  # what the navigation says now
+                # what the guidance and the controller work from: the state when this step's command acts
+                xc = xm if delay is None else delay.lead(xm, getattr(controller, "bias", ZERO_BIAS))
+                if lidar is not None and k % scan_every == 0:  # a scan from the true pose, georeferenced by xm
                     w0 = time.perf_counter()
-                    for cloud in clouds:
-                        fused.update(cloud, truth.sigma_pos_h_m, truth.sigma_pos_v_m)
-                    fused.refresh()  # spread + spline now (else lazily at the reference's first query): timed
-                    clouds.clear()
-                    fuse_now = 1e3 * (time.perf_counter() - w0)
-                    fuse_ms.append(fuse_now)
-                w_ref = time.perf_counter()
-                if wants_course:
-                    ref_h = reference.sample((xc[State.N], xc[State.E]), controller.n_steps, dt,
-                                             course=course_over_ground(xc))
-                else:
-                    ref_h = reference.sample((xc[State.N], xc[State.E]), controller.n_steps, dt)
-                wall = time.perf_counter()
-                ref_ms = 1e3 * (wall - w_ref)
-                shaped, extra = ref_h, None
-                if obstacles is not None:
-                    obstacles.sense((x[State.N], x[State.E], -x[State.D]), t)  # what is really in range
-                    shaped, extra = obstacles.shape((xc[State.N], xc[State.E]), ref_h, dt)
-                if speed is not None:  # slower ahead of a climb it cannot follow at speed: re-time, re-shape
-                    retimed = speed.adapt(ref_h, shaped, dt, n_u * dt)
-                    if retimed is not None:
-                        shaped, extra = (obstacles.shape((xc[State.N], xc[State.E]), retimed, dt)
-                                         if obstacles is not None else (retimed, None))
-                ref_h = shaped
-                with quiet_fp():
+                    clouds.append(lidar.scan(x[[State.N, State.E, State.D]], x[[State.PHI, State.THETA, State.PSI]], t,
+                                             nav_pos_ned=xm[[State.N, State.E, State.D]],
+                                             nav_euler=xm[[State.PHI, State.THETA, State.PSI]]))
+                    lidar_ms.append(1e3 * (time.perf_counter() - w0))
+                    cast_ms_period += lidar_ms[-1]
+                if j == 0:
+                    fuse_now = 0.0
+                    if fused is not None and clouds:  # the scans since the last update, into the plan terrain
+                        w0 = time.perf_counter()
+                        for cloud in clouds:
+                            fused.update(cloud, truth.sigma_pos_h_m, truth.sigma_pos_v_m)
+                        fused.refresh()  # spread + spline now (else lazily at the reference's first query): timed
+                        clouds.clear()
+                        fuse_now = 1e3 * (time.perf_counter() - w0)
+                        fuse_ms.append(fuse_now)
+                    w_ref = time.perf_counter()
+                    if wants_course:
+                        ref_h = reference.sample((xc[State.N], xc[State.E]), controller.n_steps, dt,
+                                                 course=course_over_ground(xc))
+                    else:
+                        ref_h = reference.sample((xc[State.N], xc[State.E]), controller.n_steps, dt)
+                    wall = time.perf_counter()
+                    ref_ms = 1e3 * (wall - w_ref)
+                    shaped, extra = ref_h, None
+                    if obstacles is not None:
+                        obstacles.sense((x[State.N], x[State.E], -x[State.D]), t)  # what is really in range
+                        shaped, extra = obstacles.shape((xc[State.N], xc[State.E]), ref_h, dt)
+                    if speed is not None:  # slower ahead of a climb it cannot follow at speed: re-time, re-shape
+                        retimed = speed.adapt(ref_h, shaped, dt, n_u * dt)
+                        if retimed is not None:
+                            shaped, extra = (obstacles.shape((xc[State.N], xc[State.E]), retimed, dt)
+                                             if obstacles is not None else (retimed, None))
+                    ref_h = shaped
                     plan, info = (controller.step(xc, ref_h, extra) if extra is not None
                                   else controller.step(xc, ref_h))
-                mpc_s = time.perf_counter() - wall
-                rec.update(t, info, mpc_s)
-                if fused is not None:
-                    onboard = fuse_now + ref_ms + 1e3 * mpc_s
-                    update_ms[0].append(onboard)
-                    update_ms[1].append(onboard + cast_ms_period)
-                    cast_ms_period = 0.0
-                if plan is None:
-                    status = (RunStatus.INFEASIBLE if info.status is UpdateStatus.INFEASIBLE
-                              else RunStatus.SOLVER_FAILURE)
-                    message = f"MPC update failed ({info.status.value}: {info.detail}) at t = {t:.2f} s{where(x)}"
-                    rec.sample(t, x, u, ref_h.outputs()[0], ground,
-                               controller.floor(floor_ground(x, ground), ref_h, 0),
-                               xm if navigation is not None else None)
+                    mpc_s = time.perf_counter() - wall
+                    rec.update(t, info, mpc_s)
+                    if fused is not None:
+                        onboard = fuse_now + ref_ms + 1e3 * mpc_s
+                        update_ms[0].append(onboard)
+                        update_ms[1].append(onboard + cast_ms_period)
+                        cast_ms_period = 0.0
+                    if plan is None:
+                        status = (RunStatus.INFEASIBLE if info.status is UpdateStatus.INFEASIBLE
+                                  else RunStatus.SOLVER_FAILURE)
+                        message = f"MPC update failed ({info.status.value}: {info.detail}) at t = {t:.2f} s{where(x)}"
+                        rec.sample(t, x, u, ref_h.output_row(0), ground,
+                                   controller.floor(floor_ground(x, ground), ref_h, 0),
+                                   xm if navigation is not None else None)
+                        break
+                    if progress is not None:
+                        done = route.length_m - float(np.hypot(*(goal - x[[State.N, State.E]])))
+                        progress(max(0.0, done / route.length_m))
+                u = controller.actuate(j, xc, plan)
+                if delay is not None:
+                    delay.sent(u)
+                rec.sample(t, x, u, ref_h.output_row(j), ground, controller.floor(floor_ground(x, ground), ref_h, j),
+                           xm if navigation is not None else None)
+                end = reached_goal(x, t, goal, route)
+                if end or k == n_max:
                     break
-                if progress is not None:
-                    done = route.length_m - float(np.hypot(*(goal - x[[State.N, State.E]])))
-                    progress(max(0.0, done / route.length_m))
-            u = controller.actuate(j, xc, plan)
-            if delay is not None:
-                delay.sent(u)
-            rec.sample(t, x, u, ref_h.outputs()[j], ground, controller.floor(floor_ground(x, ground), ref_h, j),
-                       xm if navigation is not None else None)
-            end = reached_goal(x, t, goal, route)
-            if end or k == n_max:
-                break
 
-            with quiet_fp():
                 x_next = plant.step(x, u)
-            t = (k + 1) * dt
-            end = diverged(x_next, t, where(x))
+                t = (k + 1) * dt
+                end = diverged(x_next, t, partial(where, x))
+                if end:
+                    break
+                if navigation is not None:
+                    navigation.step(t, x_next, u)
+                clearance, ground_next = min_clearance_between(met, x, x_next)
+                rec.min_clearance = min(rec.min_clearance, clearance)
+                x_prev, x, ground = x, x_next, ground_next
+                here = partial(where, x)  # the location text, formatted only when a check ends the flight
+                end = (ground_collision(clearance, t, here)
+                       or obstacle_collision(world, x_prev, x, t, rec, here)
+                       or missed_goal(x, t, goal, route_unit, route, here))
+                if end:
+                    rec.repeat_last(t, x, u, ground, navigation.x_hat if navigation is not None else None)
+                    break
             if end:
-                break
-            if navigation is not None:
-                navigation.step(t, x_next, u)
-            clearance, ground_next = min_clearance_between(met, x, x_next)
-            rec.min_clearance = min(rec.min_clearance, clearance)
-            x_prev, x, ground = x, x_next, ground_next
-            end = (ground_collision(clearance, t, where(x))
-                   or obstacle_collision(world, x_prev, x, t, rec, where(x))
-                   or missed_goal(x, t, goal, route_unit, route, where(x)))
-            if end:
-                rec.repeat_last(t, x, u, ground, navigation.x_hat if navigation is not None else None)
-                break
-        if end:
-            status, message = end
-    except TerrainError as exc:
-        who = "the vehicle" if not bool(met.contains(x[State.N], x[State.E])) else "the MPC's predicted trajectory"
-        status, message = RunStatus.LEFT_TERRAIN, f"{who} left the terrain surface at t = {t:.2f} s{where(x)}: {exc}"
-        if not rec.rows["t"] or rec.rows["t"][-1] != t:
-            ref_row = rec.rows["ref"][-1] if rec.rows["ref"] else np.full(4, np.nan)
-            floor = ground if ref_h is None else controller.floor(
-                ground if truth is None or not bool(floor_terrain.contains(x[State.N], x[State.E]))
-                else floor_ground(x, ground), ref_h, 0)
-            rec.sample(t, x, u, ref_row, ground, floor, navigation.x_hat if navigation is not None else None)
+                status, message = end
+        except TerrainError as exc:
+            who = "the vehicle" if not bool(met.contains(x[State.N], x[State.E])) else "the MPC's predicted trajectory"
+            status = RunStatus.LEFT_TERRAIN
+            message = f"{who} left the terrain surface at t = {t:.2f} s{where(x)}: {exc}"
+            if not rec.rows["t"] or rec.rows["t"][-1] != t:
+                ref_row = rec.rows["ref"][-1] if rec.rows["ref"] else np.full(4, np.nan)
+                floor = ground if ref_h is None else controller.floor(
+                    ground if truth is None or not bool(floor_terrain.contains(x[State.N], x[State.E]))
+                    else floor_ground(x, ground), ref_h, 0)
+                rec.sample(t, x, u, ref_row, ground, floor, navigation.x_hat if navigation is not None else None)
 
     result = rec.result(status, message, route, frame, settings, world, obstacles, route.agl_m)
     if truth_plant:

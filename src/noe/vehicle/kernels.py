@@ -109,6 +109,19 @@ def rk4_step(x, u, h, pars, wind, out, bias=ZERO_BIAS):
 
 
 @numba.njit(cache=True)
+def ground_velocity(x):
+    """R_bn V (NED, m/s) of state x (Euler 3-2-1) as a 3-tuple: each row's three products summed left
+    to right (the rotation of :func:`noe.vehicle.trim.body_to_ned`)."""
+    cf, sf = np.cos(x[X_PHI]), np.sin(x[X_PHI])
+    ct, st = np.cos(x[X_THETA]), np.sin(x[X_THETA])
+    cs, ss = np.cos(x[X_PSI]), np.sin(x[X_PSI])
+    u, v, w = x[X_U], x[X_V], x[X_W]
+    return (ct * cs * u + (sf * st * cs - cf * ss) * v + (cf * st * cs + sf * ss) * w,
+            ct * ss * u + (sf * st * ss + cf * cs) * v + (cf * st * ss - sf * cs) * w,
+            -st * u + sf * ct * v + cf * ct * w)
+
+
+@numba.njit(cache=True)
 def rk4_sens_step(x, u, h, pars, wind, out, S, bias=ZERO_BIAS):
     """Write into ``out`` (12,) the RK4 step of ``h`` s from ``x`` and advance ``S`` (12 × 16) in place.
 
