@@ -58,7 +58,7 @@ def test_lead_carries_the_disturbance_estimate():
     delay = CommandDelay(PARAMS, DT, 1, u)
     d = np.array([0.3, -0.2, 0.5])
     plain, biased = delay.lead(x), delay.lead(x, (*d, 0.0, 0.0, 0.0))
-    from noe.control.disturbance import velocity_ned
+    from noe.vehicle import velocity_ned
 
     bound = 2.0 * PARAMS.k_D * np.linalg.norm(velocity_ned(x)) * DT
     assert velocity_ned(biased) - velocity_ned(plain) == pytest.approx(d * DT, rel=bound)

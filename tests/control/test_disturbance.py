@@ -10,7 +10,7 @@ import pytest
 
 from noe.control import BasisMPC, BasisSpec, MPCConfig
 from noe.control.basis import basis_matrix
-from noe.control.disturbance import GAIN, LIMIT_MPS2, DisturbanceEstimator, velocity_ned
+from noe.control.disturbance import GAIN, LIMIT_MPS2, DisturbanceEstimator
 from noe.control.inner_loop import InnerLoop
 from noe.control.mpc import THESIS_FORM
 from noe.control.prediction import predict
@@ -19,7 +19,8 @@ from noe.errors import ConfigError
 from noe.sim import Route, initial_state, run_closed_loop
 from noe.sim.metrics import cross_track
 from noe.terrain import Flat
-from noe.vehicle import HelicopterParams, State, dynamics, jacobians, kernels, rk4_step_sensitivity, trim_forward
+from noe.vehicle import (HelicopterParams, State, dynamics, jacobians, kernels, rk4_step_sensitivity, trim_forward,
+                         velocity_ned)
 from noe.vehicle.trim import body_to_ned
 from noe.world import TruthPlant
 
@@ -450,4 +451,5 @@ def test_the_compiled_window_residual_is_the_loop_written_out():
     assert np.max(np.abs(dv - dv_ref)) < 1e-12
     assert np.max(np.abs(dw - dw_ref)) < 1e-12
     assert np.max(np.abs(dv_ref)) > 0.1  # a window with a real misfit, not zeros against zeros
-    np.testing.assert_allclose(velocity_ned(x_next), R @ x_next[[State.U, State.V, State.W]], rtol=0, atol=1e-12)
+    for x in states:  # the compiled velocity the kernel sums is numpy's velocity_ned to round-off
+        np.testing.assert_allclose(kernels.ground_velocity(x), velocity_ned(x), rtol=0, atol=1e-12)

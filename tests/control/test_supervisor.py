@@ -24,14 +24,13 @@ from noe.control.supervisor import (
     ClimbAwayLaw,
     HealthLimits,
     Supervisor,
-    _velocity_ned,
     qp_health,
 )
 from noe.guidance import StraightLineReference
 from noe.sim import HelicopterPlant, Route, RunResult, initial_state, run_closed_loop
 from noe.sim.status import RunStatus
 from noe.terrain import Flat, Ramp, SineHills
-from noe.vehicle import HelicopterParams, State, trim_forward
+from noe.vehicle import HelicopterParams, State, trim_forward, velocity_ned
 
 PARAMS = HelicopterParams()
 DT = 0.05
@@ -107,7 +106,7 @@ def test_backup_climbs_at_the_commanded_rate(name):
     climb / K_H = 6 m of the target (measured: ≤ 0.076 m/s)."""
     law = ClimbAwayLaw(PARAMS, DT, Flat(0.0), agl_m=80.0)
     t, X, _, _ = fly_backup(bad_state(name), 35.0, law=law)
-    h_dot = np.array([-_velocity_ned(x)[2] for x in X])
+    h_dot = np.array([-velocity_ned(x)[2] for x in X])
     h = -X[:, State.D]
     window = (t >= 3.0) & (h < law.h_hold - 7.0)
     assert window.sum() > 200  # ≥ 10 s of steady climb checked

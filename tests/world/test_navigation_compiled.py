@@ -14,7 +14,7 @@ import pytest
 from noe.terrain import LocalFrame, LocalTerrain
 from noe.terrain.synthetic import Ramp
 from noe.units import wrap_angle
-from noe.vehicle import HelicopterParams, State, body_to_ned
+from noe.vehicle import HelicopterParams, State, body_to_ned, velocity_ned
 from noe.world.estimator import (
     EBA,
     EBG,
@@ -55,7 +55,6 @@ from noe.world.sensors import (
     _wrap,
     elevation_or_nan,
     ray_hit,
-    vel_ned,
 )
 
 PARAMS = HelicopterParams()
@@ -153,7 +152,7 @@ def ref_aero(x, value, kd):
 
 def ref_interpolate(t, t0, x0, t1, x1, g=G):
     h = t1 - t0
-    v0, v1 = vel_ned(x0), vel_ned(x1)
+    v0, v1 = velocity_ned(x0), velocity_ned(x1)
     a_ned = (v1 - v0) / h - np.array([0.0, 0.0, g])
     p0, p1 = x0[State.N:State.D + 1], x1[State.N:State.D + 1]
     e0 = x0[State.PHI:State.PSI + 1]

@@ -84,7 +84,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from noe.vehicle import HelicopterParams, State
+from noe.vehicle import HelicopterParams, State, velocity_ned
 from noe.vehicle.kernels import NU, X_P, ZERO_BIAS, ZERO_WIND, ground_velocity, rk4_step
 
 DISTURBANCE_FORMS = ("estimate", "estimate+moment", "off")
@@ -147,11 +147,6 @@ def moment_limits(params: HelicopterParams, share: float = MOMENT_LIMIT_SHARE) -
     return share * np.array([params.h_R * g * np.sin(params.u_max[1]) / params.Jxx,
                              params.h_R * g * np.sin(params.u_max[2]) / params.Jyy,
                              params.l_T * params.u_max[3] / params.Jzz])
-
-
-def velocity_ned(x: np.ndarray) -> np.ndarray:
-    """Ground velocity (3, NED, m/s) of state x: R_bn V (the compiled ``ground_velocity``)."""
-    return np.array(ground_velocity(np.asarray(x, dtype=float)))
 
 
 class DisturbanceEstimator:
@@ -312,4 +307,4 @@ def _limited(v: np.ndarray, limit: float) -> np.ndarray:
 
 
 __all__ = ["DISTURBANCE_FORMS", "GAIN", "LIMIT_MPS2", "MOMENT_GAIN", "MOMENT_LIMIT_SHARE", "moment_limits",
-           "DisturbanceEstimator", "velocity_ned"]
+           "DisturbanceEstimator"]

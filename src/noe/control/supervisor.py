@@ -44,8 +44,10 @@ from noe.vehicle import (
     Control,
     HelicopterParams,
     State,
+    body_to_ned,
     rk4_step_sensitivity,
     trim_forward,
+    velocity_ned,
 )
 from noe.vehicle.kernels import ZERO_BIAS
 
@@ -229,7 +231,7 @@ class ClimbAwayLaw:
     def engage(self, x: np.ndarray, ref=None) -> None:
         """Start the backup at state x (captures heading, speed and altitude; designs the gain)."""
         x = np.asarray(x, dtype=float)
-        v_ned = _velocity_ned(x)
+        v_ned = velocity_ned(x)
         psi = float(x[State.PSI])
         along = float(v_ned[0] * math.cos(psi) + v_ned[1] * math.sin(psi))
         self.speed_mps = round(min(max(along, 0.0), BACKUP_MAX_SPEED_MPS) * 2.0) / 2.0  # 0.5 m/s steps (cached gains)
@@ -245,7 +247,7 @@ class ClimbAwayLaw:
         out = -math.inf
         if self.terrain is not None:
             n, e = float(x[State.N]), float(x[State.E])
-            v_ned = _velocity_ned(x)
+            v_ned = velocity_ned(x)
             ground_speed = float(math.hypot(v_ned[0], v_ned[1]))
             reach = max(BACKUP_LOOKAHEAD_MIN_M, ground_speed * self.lookahead_s)
             s = np.linspace(0.0, reach, math.ceil(reach / 10.0) + 1)
@@ -280,7 +282,7 @@ class ClimbAwayLaw:
         u[BACKUP_U] -= self.K @ dz
         u = np.clip(u, self.u_min, self.u_max)
         # vertical channel
-        v_ned = _velocity_ned(x)
+        v_ned = velocity_ned(x)
         h_dot = -float(v_ned[2])
         h_dot_cmd = min(max(K_HEIGHT * (self.h_hold + x[State.D]), -self.climb_mps), self.climb_mps)
         a_cmd = min(max(K_VSPEED * (h_dot_cmd - h_dot), -A_VERTICAL_MAX), A_VERTICAL_MAX)
@@ -290,24 +292,12 @@ class ClimbAwayLaw:
         return np.clip(u, self.u_min, self.u_max)
 
 
-def _rotation_bn(phi: float, theta: float, psi: float) -> np.ndarray:
-    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    ss, cs = math.sin(psi), math.cos(psi)
-    return np.array([[ct * cs, sf * st * cs - cf * ss, cf * st * cs + sf * ss],
-                     [ct * ss, sf * st * ss + cf * cs, cf * st * ss - sf * cs],
-                     [-st, sf * ct, cf * ct]])
-
-
-def _velocity_ned(x: np.ndarray) -> np.ndarray:
-    return _rotation_bn(x[State.PHI], x[State.THETA], x[State.PSI]) @ x[State.U:State.W + 1]
-
-
 def _thrust_up_share(x: np.ndarray, u: np.ndarray) -> float:
     """Vertical (up) component of the unit main-rotor thrust direction at attitude x and cyclic u."""
     cr, sr = math.cos(u[Control.THETA_R]), math.sin(u[Control.THETA_R])
     cp, sp = math.cos(u[Control.THETA_P]), math.sin(u[Control.THETA_P])
     body = np.array([cr * sp, sr, -cr * cp])
-    return float(-(_rotation_bn(x[State.PHI], x[State.THETA], x[State.PSI])[2] @ body))
+    return float(-(body_to_ned(x[State.PHI], x[State.THETA], x[State.PSI])[2] @ body))
 
 
 # ------------------------------------------------------------------------------ the supervisor

@@ -50,9 +50,15 @@ def body_to_ned(phi, theta, psi) -> np.ndarray:
     ])
 
 
+def velocity_ned(x) -> np.ndarray:
+    """Ground velocity R_bn V (3, NED, m/s) of state x (12,).  Its compiled twin for numba code is
+    :func:`noe.vehicle.kernels.ground_velocity` (the same products; the sums may round differently)."""
+    return body_to_ned(x[State.PHI], x[State.THETA], x[State.PSI]) @ x[_VEL]
+
+
 def course_over_ground(x, min_speed_mps: float = 1.0) -> float:
     """Course (rad from north) of the ground velocity of state x; its heading ψ below ``min_speed_mps``."""
-    v = body_to_ned(x[State.PHI], x[State.THETA], x[State.PSI]) @ x[_VEL]
+    v = velocity_ned(x)
     if math.hypot(v[0], v[1]) < min_speed_mps:
         return float(x[State.PSI])
     return math.atan2(v[1], v[0])

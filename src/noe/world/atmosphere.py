@@ -59,6 +59,7 @@ import scipy.linalg
 
 from noe.errors import ConfigError
 from noe.units import KNOT_MPS
+from noe.vehicle.kernels import ground_velocity
 from noe.world.sensors import elevation_at
 
 FT_M = 0.3048
@@ -583,22 +584,8 @@ class Atmosphere:
 
 @numba.njit(cache=True)
 def _airspeed(x, mean):
-    """‖R_bn V − W_mean‖ (m/s) of state x (Euler 3-2-1) in the mean wind ``mean`` (3,): the norm of
-    :func:`_velocity_ned` (x) − mean, compiled (the same products, rows summed in the same order)."""
-    phi, th, psi = x[6], x[7], x[8]
-    cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
-    u, v, w = x[0], x[1], x[2]
-    d0 = ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w - mean[0]
-    d1 = ct * sp * u + (sf * st * sp + cf * cp) * v + (cf * st * sp - sf * cp) * w - mean[1]
-    d2 = -st * u + sf * ct * v + cf * ct * w - mean[2]
+    """‖R_bn V − W_mean‖ (m/s) of state x (Euler 3-2-1) in the mean wind ``mean`` (3,), compiled."""
+    v = ground_velocity(x)
+    d0, d1, d2 = v[0] - mean[0], v[1] - mean[1], v[2] - mean[2]
     return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
 
-
-def _velocity_ned(x: np.ndarray) -> np.ndarray:
-    """R_bn V (m/s) of state x (Euler 3-2-1)."""
-    phi, th, psi = x[6], x[7], x[8]
-    cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
-    R = np.array([[ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
-                  [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
-                  [-st, sf * ct, cf * ct]])
-    return R @ x[:3]

@@ -37,7 +37,7 @@ from noe.errors import ConfigError, TerrainError
 from noe.terrain.local import LocalTerrain
 from noe.terrain.spline import _B, _DB
 from noe.validate import finite_number, positive_number
-from noe.vehicle import State, body_to_ned
+from noe.vehicle import State, body_to_ned, velocity_ned
 
 G_MPS2 = 9.80665
 """Standard gravity (m/s²), the IMU's and the filter's (the vehicle's ``HelicopterParams.g`` default)."""
@@ -76,17 +76,12 @@ class TruthSample:
         return body_to_ned(*self.euler)
 
 
-def vel_ned(x: np.ndarray) -> np.ndarray:
-    """NED ground velocity (m/s) of state x."""
-    return body_to_ned(x[State.PHI], x[State.THETA], x[State.PSI]) @ x[_VEL]
-
-
 class TruthInterpolator:
     """The truth between the states x0 (at t0) and x1 (at t1), built once per control period (module docstring)."""
 
     def __init__(self, t0: float, x0: np.ndarray, t1: float, x1: np.ndarray, g: float = G_MPS2):
         self.t0, self.h = float(t0), float(t1) - float(t0)
-        self.v0, self.v1 = vel_ned(x0), vel_ned(x1)
+        self.v0, self.v1 = velocity_ned(x0), velocity_ned(x1)
         self.a_ned = (self.v1 - self.v0) / self.h - np.array([0.0, 0.0, g])  # specific force in NED
         self.p0, self.p1 = np.array(x0[_POS], dtype=float), np.array(x1[_POS], dtype=float)
         self.e0 = np.array(x0[State.PHI:State.PSI + 1], dtype=float)
@@ -144,7 +139,7 @@ def truth_at_rest(t: float, x: np.ndarray, g: float = G_MPS2) -> TruthSample:
     """The truth of state x at t with zero NED acceleration (the first sample, before any history)."""
     euler = np.array(x[State.PHI:State.PSI + 1], dtype=float)
     f_b = body_to_ned(*euler).T @ np.array([0.0, 0.0, -g])
-    return TruthSample(float(t), np.array(x[_POS], dtype=float), vel_ned(x), euler,
+    return TruthSample(float(t), np.array(x[_POS], dtype=float), velocity_ned(x), euler,
                        np.array(x[_RATES], dtype=float), f_b)
 
 
