@@ -95,6 +95,37 @@ def test_lateral_bounds_on_the_vehicles_side(terrain, tree_e, side):
     assert along.min() >= 40.0 - 7.0 - 10.0 - 1e-6 and along.max() <= 40.0 + 7.0 + 10.0 + 1e-6
 
 
+def test_shifted_reference_moves_sideways_no_faster_than_the_vehicle_can(terrain):
+    """A tree sensed with the vehicle already in its window and inside its margin (2 m beside its centre
+    line, R = 7 m): the reference is shifted to the band's edge + 2 m (e = 2 − 9 = −7 m) only as fast
+    as the vehicle can move sideways — its offset at step k at most 2 m (``ref_above_floor_m``) + ½ a t²
+    from the vehicle (a = ``lateral_accel_mps2``, t = k·dt) — not 7 m at the first step."""
+    g = guidance(terrain, [Cylinder(10.0, 2.0, 2.0, 15.0)])
+    g.sense((0.0, 0.0, 106.0), 0.0)
+    ref, rows = g.shape((0.0, 0.0), reference(terrain), DT)
+    assert len(rows) > 0
+    k = np.arange(1, N + 1)
+    offset = -ref.e[1:]  # west of the line: the vehicle's side (it is west of the tree's centre)
+    reach = 2.0 + 0.5 * AvoidanceConfig().lateral_accel_mps2 * (k * DT) ** 2
+    assert np.all(offset <= reach + 1e-9)
+    assert offset[0] <= 2.1  # was 7 m at k = 1 before the reach limit
+    window = ref.n[1:] <= 10.0 + 7.0 + 10.0  # along-track inside R + buffer of the tree
+    full = window & (reach >= 7.0)
+    assert np.any(full) and np.allclose(offset[full], 7.0)  # the band's edge + 2 m where reachable
+    bound_e = rows.lower * rows.coeffs[:, 1]  # side·e ≥ side·bound, side = −1: e ≤ bound
+    assert np.all(ref.e[rows.step] <= bound_e + 1e-9)  # the shifted reference is on the allowed side
+
+
+def test_shifted_reference_of_a_tree_seen_far_ahead_reaches_the_band_edge(terrain):
+    """Sighted 150 m ahead at 20 m/s the shift tapers in long before the tree (the reach limit does not
+    bind): every reference point abeam of it is at the band's edge + 2 m."""
+    g = guidance(terrain, [Cylinder(150.0, 2.0, 2.0, 15.0)], speed=20.0)
+    g.sense((0.0, 0.0, 106.0), 0.0)
+    ref, _ = g.shape((0.0, 0.0), reference(terrain, speed=20.0), DT)
+    abeam = np.abs(ref.n[1:] - 150.0) <= 7.0 + 20.0
+    assert np.any(abeam) and np.allclose(ref.e[1:][abeam], 2.0 - 9.0)
+
+
 def test_waypoint_line_passes_through_the_vehicle_and_excludes_the_obstacle(terrain):
     g = guidance(terrain, [Cylinder(60.0, 1.0, 2.0, 15.0)], lateral="waypoint")
     g.sense((0.0, 0.0, 106.0), 0.0)

@@ -37,7 +37,16 @@ Go-around (cylinders), the lateral method is a setting:
     default ``"shifted"`` moves the reference points inside the band to its
     edge + ``ref_above_floor_m``, tapered (raised cosine) over V·Δc/ẇ before
     and after the band (the lateral twin of the wire ramp, ẇ =
-    ``climb_rate_mps``).
+    ``climb_rate_mps``) — and never further to the side, at step k, than
+    ``ref_above_floor_m`` + ½·a_lat·(k·dt)² beyond the vehicle's own offset
+    (a_lat = ``lateral_accel_mps2`` = g·tan 30°, the sideways acceleration of
+    half the MPC's flyable tilt, from rest).  Without that reach a tree sensed
+    with the vehicle already in its window put the reference up to R + 2 m
+    aside at k = 1, a lateral jump the MPC answered (reliability campaign,
+    flight 853: 38 kts, Mt. Adams) with 28° of bank and 24° of nose-down pitch
+    that the tilt backtracking cut to 1/16 steps, and the vehicle sank into the
+    slope.  The reach stays outside the receding bound (2 + ½·a·t² > 2·t for
+    every t at a = 5.66 m/s²).
     ``"waypoint"`` (§6.3): an intermediate waypoint W1 = o ± R·ĉ orthogonal
     to the path at the safe radius; the constraint is the line through the
     vehicle's current position and W1, excluding the obstacle's side (the
@@ -137,6 +146,7 @@ class AvoidanceConfig:
     lateral_buffer_s: float = 1.0  # along-track window beyond R: max(10 m, V·this)
     bounds_reference: str = "shifted"  # "shifted" (reference moved into the band) or "straight" (thesis §6.2)
     recovery_mps: float = 2.0  # lateral speed assumed when the vehicle is already inside a margin
+    lateral_accel_mps2: float = 5.66  # the shifted reference's sideways reach ½ a t² (g·tan 30°; docstring)
     constraint_horizon_s: float = 5.0  # obstacle rows only at k·dt ≤ this (see "Constraint horizon")
 
     def __post_init__(self):
@@ -146,7 +156,8 @@ class AvoidanceConfig:
             raise ConfigError(f"wire reference shape must be 'ramp' or 'step', got {self.ref_shape!r}")
         if self.lateral not in LATERAL_METHODS:
             raise ConfigError(f"lateral avoidance method must be one of {LATERAL_METHODS}, got {self.lateral!r}")
-        for name in ("sensor_range_m", "wire_zone_m", "climb_rate_mps", "max_path_angle_deg", "constraint_horizon_s"):
+        for name in ("sensor_range_m", "wire_zone_m", "climb_rate_mps", "max_path_angle_deg", "constraint_horizon_s",
+                     "recovery_mps", "lateral_accel_mps2"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"obstacle setting {name} must be positive, got {v}")
@@ -288,6 +299,11 @@ class ObstacleAvoidance:
                     c_k = ref.n[1:] * r[0] + ref.e[1:] * r[1]
                     want = c_o + side * (R + cfg.ref_above_floor_m)
                     need = np.maximum(side * (want - c_k), 0.0)
+                    # no further from the vehicle's side offset than it can move sideways by step k from
+                    # rest (½ a_lat t², a_lat = cfg.lateral_accel_mps2) + the reference's offset beyond the bound
+                    t_k = k * self._dt
+                    reach_ref = side * (c_v - c_k) + cfg.ref_above_floor_m + 0.5 * cfg.lateral_accel_mps2 * t_k * t_k
+                    need = np.minimum(need, np.maximum(reach_ref, 0.0))
                     # full shift over the bounded window, raised-cosine taper over the lateral lead
                     # V·Δc/ẇ_lat before and after it (a lateral step is as unflyable as a vertical one)
                     outside = np.maximum(np.maximum(a_o - R - buffer - a_k, a_k - (a_o + R + buffer)), 0.0)
