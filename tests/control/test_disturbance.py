@@ -19,8 +19,16 @@ from noe.errors import ConfigError
 from noe.sim import Route, initial_state, run_closed_loop
 from noe.sim.metrics import cross_track
 from noe.terrain import Flat
-from noe.vehicle import (HelicopterParams, State, dynamics, jacobians, kernels, rk4_step_sensitivity, trim_forward,
-                         velocity_ned)
+from noe.vehicle import (
+    HelicopterParams,
+    State,
+    dynamics,
+    jacobians,
+    kernels,
+    rk4_step_sensitivity,
+    trim_forward,
+    velocity_ned,
+)
 from noe.vehicle.trim import body_to_ned
 from noe.world import TruthPlant
 
