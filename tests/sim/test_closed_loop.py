@@ -60,6 +60,9 @@ def test_thrust_cut_ends_in_ground_collision_with_time_and_place():
     result = run_closed_loop(Flat(50.0), SHORT, cfg, plant=plant)
     assert result.status is RunStatus.GROUND_COLLISION
     assert "t = " in result.message and "n = " in result.message
+    # the place named is where the flight ended (the location text is formatted lazily, after the step)
+    named_n = float(result.message.split("n = ")[1].split(" m")[0])
+    assert named_n == pytest.approx(result.x[-1, State.N], abs=0.05)
     # free fall from 6 m: sqrt(2·6/g) ≈ 1.11 s after the cut (level attitude, drag on w negligible)
     assert result.t[-1] == pytest.approx(2.05 + math.sqrt(2 * 6.0 / PARAMS.g), abs=0.1)
     assert result.summary["min_clearance_m"] < 0.0
