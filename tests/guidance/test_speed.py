@@ -110,3 +110,52 @@ def test_steep_slope_ahead_at_45_kts_is_flown_slower(slope_deg):
     on_slope = r.x[:, 9] > 400.0
     ground_speed = np.hypot(*np.diff(r.x[:, 9:11], axis=0).T) / np.diff(r.t)
     assert np.median(ground_speed[on_slope[1:]]) == pytest.approx(limit, rel=0.1)
+
+
+def test_a_lagging_vehicle_is_asked_to_speed_up_no_harder_than_a_restore():
+    """Nominal 34 kts, the vehicle at 5 m/s along the path: the re-timed reference covers s(t) = v₀t + ½a_a t²
+    (a_a = accel_mps2 = 1 m/s², the restore's rate; it reaches 17.5 m/s only after 12.5 s, past the 10 s
+    horizon), while the commanded speed stays nominal — the vehicle lags, the target does not."""
+    terrain = Flat(0.0, bounds=BOUNDS)
+    V, v0 = 34 * KTS, 5.0
+    sp = SpeedAdaptation(terrain, V)
+    h = horizon(terrain, V)
+    out = sp.adapt(h, h, 0.05, 0.5, vehicle_mps=v0)
+    assert out is not None
+    t = np.arange(len(out.n)) * 0.05
+    # tolerance: the re-timed positions are linear in time between the path's samples (V·dt = 0.87 m apart,
+    # reached 0.17 s apart at 5 m/s), whose chord misses the parabola by at most a·Δt²/8 = 3.7e-3 m
+    ds = V * 0.05
+    np.testing.assert_allclose(np.hypot(out.n, out.e), v0 * t + 0.5 * 1.0 * t**2, atol=1.0 * (ds / v0) ** 2 / 8)
+    assert sp.commanded == V
+
+
+@pytest.mark.parametrize("extra_mps", [0.0, 3.0])
+def test_a_vehicle_at_or_above_the_profile_speed_meets_no_cap(extra_mps):
+    terrain = Flat(0.0, bounds=BOUNDS)
+    sp = SpeedAdaptation(terrain, 20.0)
+    h = horizon(terrain, 20.0)
+    assert sp.adapt(h, h, 0.05, 0.5, vehicle_mps=20.0 + extra_mps) is None  # the nominal timing, bit for bit
+
+
+def test_a_slow_start_under_a_fast_nominal_speed_is_flown_as_a_restore():
+    """Started trimmed at 5 m/s with a nominal 34 kts (17.5 m/s) over flat ground: the vehicle speeds up at about
+    the restore's 1 m/s² (trimmed, that is a pitch of atan(1/g) ≈ 6° more nose-down) and keeps its height.
+    Measured: 8.7° at most, height within 0.018 m, 13.0 m/s at 8 s; without the cap (the reference starting
+    at 17.5 m/s, 12 m ahead of the vehicle after 1 s) it pitched 50° nose down, height within 0.28 m."""
+    from noe.vehicle import HelicopterParams, State, trim_forward
+
+    terrain = Flat(0.0, bounds=BOUNDS)
+    V = 34 * KTS
+    route = Route((0.0, 0.0), (600.0, 0.0), V)
+    params = HelicopterParams()
+    x0 = np.array(trim_forward(5.0, 0.0, params)[0], dtype=float)
+    x0[State.D] = -6.0
+    r = run_closed_loop(terrain, route, MPCConfig(), params, x0=x0, supervise=True,
+                        speed=SpeedAdaptation(terrain, V), time_limit_s=12.0)
+    assert r.status.value in ("reached_goal", "time_limit"), r.message
+    first = r.t <= 10.0
+    assert np.max(np.abs(np.degrees(r.x[first, State.THETA]))) < 15.0
+    assert np.max(np.abs(-r.x[first, State.D] - 6.0)) < 0.1
+    ground_speed = np.hypot(*np.diff(r.x[:, 9:11], axis=0).T) / np.diff(r.t)
+    assert ground_speed[int(8.0 / 0.05)] == pytest.approx(5.0 + 1.0 * 8.0, abs=2.0)

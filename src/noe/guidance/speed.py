@@ -23,9 +23,20 @@ now; positions, heading and the AGL offset (the wire raise) are interpolated alo
 the terrain is evaluated at the new points.
 
 The speed commanded now is the adaptation's own state (the previous profile at this time), not the
-vehicle's measured speed, so a vehicle that lags the reference does not drag it down.  When no
-limit binds and the commanded speed is nominal, the reference is returned unchanged (bit for bit:
-flights that never slow down are today's flights).  Only the terrain map ahead within the horizon
+vehicle's measured speed, so a vehicle that lags the reference does not drag it down.  The profile
+the reference is re-timed to, though, starts from the vehicle's own speed v_x along the path when the
+loop gives it (``vehicle_mps``): it is capped at what a restore from there reaches,
+
+    v_ref(s) = min(v(s), √(v_x² + 2 a_a s))        (a_a = ``accel_mps2``)
+
+so a vehicle that has fallen behind (slowed by a climb, a wire, a headwind gust) is asked to speed up
+no harder than a restore, not to catch a reference that runs off at the commanded speed: flight 47 of
+the reliability campaign, at 5 m/s under a reference moving at 17 m/s (12 m ahead after 1 s), pitched
+36° nose down, its tilt backtracking kept 1/16 of every QP step and it sank into the slope.  The
+commanded state still follows the uncapped profile: the vehicle lags, the target does not.  A vehicle
+at or above the profile's speed meets no cap.  When no limit binds and the commanded speed is
+nominal, the reference is returned unchanged (bit for bit: flights that never slow down are today's
+flights).  Only the terrain map ahead within the horizon
 (V·T_P, 230 m at 45 kts over 10 s) is looked at, which covers the deceleration from 45 kts to
 20 kts at 1.5 m/s² (≈ 130 m).
 
@@ -215,15 +226,24 @@ class SpeedAdaptation:
             v[i] = min(max(v[i], lo), hi)
         return s, v
 
+    def reachable_mps(self, s: np.ndarray, vehicle_mps: float) -> np.ndarray:
+        """√(v_x² + 2 a_a s) (m/s): the speed a restore at ``accel_mps2`` from the vehicle's speed v_x
+        (m/s along the path; negative counts as 0) reaches after s metres (module docstring)."""
+        v0 = max(float(vehicle_mps), 0.0)
+        return np.sqrt(v0 * v0 + 2.0 * self.limits.accel_mps2 * s)
+
     def adapt(self, path: ReferenceHorizon, shaped: ReferenceHorizon, dt: float,
-              update_period_s: float) -> ReferenceHorizon | None:
+              update_period_s: float, vehicle_mps: float | None = None) -> ReferenceHorizon | None:
         """The path re-timed to the speed profile, or None when the nominal timing stands.
 
         ``path``: the reference as drawn (nominal speed); ``shaped``: the same after obstacle shaping
         (its altitudes give the climbs); ``dt``: sample
-        period (s); ``update_period_s``: time until the next update (advances the commanded speed).
+        period (s); ``update_period_s``: time until the next update (advances the commanded speed);
+        ``vehicle_mps``: the vehicle's ground speed along the path now (:func:`along_path_speed`; None:
+        the profile is not capped by it).
         """
-        s, v = self.profile(path, shaped.h)
+        s, commanded = self.profile(path, shaped.h)
+        v = commanded if vehicle_mps is None else np.minimum(commanded, self.reachable_mps(s, vehicle_mps))
         if np.all(v >= self.nominal) and self.commanded >= self.nominal:
             if self.sight is None:
                 return None
@@ -232,9 +252,7 @@ class SpeedAdaptation:
                 return None
             self.enveloped_updates += 1
             return replace(path, h=h)
-        # time to each sample along the profile (trapezoidal in 1/v is exact for v linear in s only; the
-        # samples are ~V·dt apart, so the error is second order in the speed change per sample)
-        t = np.concatenate([[0.0], np.cumsum(2.0 * np.diff(s) / (v[:-1] + v[1:]))])
+        t = _arrival_times(s, v)
         tk = np.arange(len(s)) * dt
         sk = np.interp(tk, t, s)  # where the profile is k·dt from now (the path's end caps it)
         n = np.interp(sk, s, path.n)
@@ -246,7 +264,25 @@ class SpeedAdaptation:
             h_env = self.sight.envelope(h, dt)
             self.enveloped_updates += int(not np.array_equal(h_env, h))
             h = h_env
-        self.commanded = float(np.interp(min(update_period_s, tk[-1]), t, v))
+        t_c = t if v is commanded else _arrival_times(s, commanded)
+        self.commanded = float(np.interp(min(update_period_s, tk[-1]), t_c, commanded))
         self.adapted_updates += 1
         self.min_commanded = min(self.min_commanded, float(v.min()))
         return replace(path, n=n, e=e, h=h, psi=psi, terrain=ground)
+
+
+def _arrival_times(s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Time (s) at which a profile of speeds v (m/s) at arc lengths s (m) reaches each sample: trapezoidal
+    in 1/v, exact for v linear in s only; the samples are ~V·dt apart, so the error is second order in
+    the speed change per sample."""
+    return np.concatenate([[0.0], np.cumsum(2.0 * np.diff(s) / (v[:-1] + v[1:]))])
+
+
+def along_path_speed(path: ReferenceHorizon, velocity_ned) -> float | None:
+    """Ground speed (m/s) of ``velocity_ned`` along the path's first segment; None when that segment has
+    no length (a path that does not move)."""
+    dn, de = float(path.n[1] - path.n[0]), float(path.e[1] - path.e[0])
+    length = math.hypot(dn, de)
+    if length < 1e-9:
+        return None
+    return (float(velocity_ned[0]) * dn + float(velocity_ned[1]) * de) / length

@@ -31,11 +31,12 @@ from noe.control.mpc import BasisMPC, MPCConfig
 from noe.control.supervisor import Supervisor
 from noe.errors import ConfigError, TerrainError
 from noe.guidance.reference import RouteLineReference, accepts_course
+from noe.guidance.speed import along_path_speed
 from noe.sim.metrics import flight_summary
 from noe.sim.plant import HelicopterPlant
 from noe.sim.result import MPC_COLUMNS, RunResult
 from noe.sim.status import RunStatus
-from noe.vehicle import HelicopterParams, State, course_over_ground, trim_forward
+from noe.vehicle import HelicopterParams, State, course_over_ground, trim_forward, velocity_ned
 from noe.vehicle.kernels import ZERO_BIAS
 
 ATTITUDE_LIMIT_RAD = math.radians(80.0)
@@ -573,7 +574,8 @@ def run_closed_loop(
                         obstacles.sense((x[State.N], x[State.E], -x[State.D]), t)  # what is really in range
                         shaped, extra = obstacles.shape((xc[State.N], xc[State.E]), ref_h, dt)
                     if speed is not None:  # slower ahead of a climb it cannot follow at speed: re-time, re-shape
-                        retimed = speed.adapt(ref_h, shaped, dt, n_u * dt)
+                        retimed = speed.adapt(ref_h, shaped, dt, n_u * dt,
+                                              vehicle_mps=along_path_speed(ref_h, velocity_ned(xc)))
                         if retimed is not None:
                             shaped, extra = (obstacles.shape((xc[State.N], xc[State.E]), retimed, dt)
                                              if obstacles is not None else (retimed, None))
