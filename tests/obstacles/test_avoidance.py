@@ -78,6 +78,41 @@ def test_wire_raises_the_floor_over_the_right_steps(terrain):
     assert len(rows2) == 0  # k·dt ≥ 18 s > 5 s
 
 
+def test_a_wire_taken_inside_its_lead_raises_the_reference_no_faster_than_the_vehicle_climbs(terrain):
+    """A 15 m wire 60 m ahead at 18 m/s (its derived lead ≈ 160 m): the ramp's top is at the first step.
+    Given the vehicle's height (106 m) and climb rate (0), the raised reference stays at or below
+    106 + 2 m + ½·a_up·t² (a_up = ``climb_accel_mps2``), never below the unraised reference, and meets the
+    ramp where the parabola passes it; without the height it is the ramp alone (the reach is off)."""
+    wire = [Wire(((60.0, -100.0), (60.0, 100.0)), (15.0, 15.0))]
+    base = reference(terrain, speed=18.0)
+    g = guidance(terrain, wire, speed=18.0)
+    g.sense((0.0, 0.0, 106.0), 0.0)
+    ramp, _ = g.shape((0.0, 0.0), base, DT)
+    assert ramp.h[1] - 106.0 > 10.0  # the cut-off ramp: > 10 m above the vehicle at once
+    g = guidance(terrain, wire, speed=18.0)
+    g.sense((0.0, 0.0, 106.0), 0.0)
+    ref, rows = g.shape((0.0, 0.0), base, DT, altitude_m=106.0, climb_mps=0.0)
+    t = np.arange(N + 1) * DT
+    reach = 106.0 + 2.0 + 0.5 * AvoidanceConfig().climb_accel_mps2 * t**2
+    np.testing.assert_allclose(ref.h, np.maximum(base.h, np.minimum(ramp.h, reach)), rtol=0, atol=1e-12)
+    assert ref.h[1] - 106.0 < 2.01
+    assert np.any(ref.h == ramp.h) and np.any((ref.h < ramp.h) & (ref.h > base.h))
+    assert len(rows) > 0  # the floor over the wire is unchanged: the QP still has to clear it
+
+
+def test_the_shifted_references_heading_has_no_spike_at_the_first_step(terrain):
+    """The tree of the reach test (the vehicle in its window, the reference shifted up to 2 m aside at k = 1):
+    the first segment runs from the vehicle's own unshifted position, so its heading change is the shift's
+    jump, not the path's turn; ψ_ref[1] takes the next segment's, and the heading reference turns smoothly
+    (measured before: ψ_ref[1] − ψ_ref[0] = 76° at 10 m/s and back by 74° at k = 2; now 2.4°, the path's own turn)."""
+    g = guidance(terrain, [Cylinder(10.0, 2.0, 2.0, 15.0)])
+    g.sense((0.0, 0.0, 106.0), 0.0)
+    ref, _ = g.shape((0.0, 0.0), reference(terrain), DT)
+    assert abs(ref.e[1]) > 0.1  # the first step is shifted
+    jumps = np.abs(np.diff(ref.psi[:10]))
+    assert np.max(jumps) < np.radians(5.0)
+
+
 @pytest.mark.parametrize("tree_e, side", [(3.0, -1.0), (-3.0, 1.0)])
 def test_lateral_bounds_on_the_vehicles_side(terrain, tree_e, side):
     """Tree 3 m right (east) of the line → an upper bound on e (pass left), and vice versa."""

@@ -13,7 +13,17 @@ Go-over (wires, §6.1)
     (h_wire = the wire's altitude at the nearest point, sag included).
     Reference: at every step within ``wire_zone_m + lead`` of the wire the
     altitude reference is raised to that floor + ``ref_above_floor_m``, so
-    the climb starts ``lead`` before the floor steps up (Fig. 6-3).
+    the climb starts ``lead`` before the floor steps up (Fig. 6-3) — and
+    never higher at step k than the vehicle's own height +
+    ``ref_above_floor_m`` + ẇ₀·t + ½·a_up·t² (t = k·dt, ẇ₀ its climb rate
+    now if climbing, a_up = ``climb_accel_mps2`` = 1.5 m/s², the pull-up of
+    the sight envelope, noe.guidance.speed.PULL_MPS2), nor lower than the
+    reference it raises.  A wire taken inside its lead (sensed late, or
+    beside the start) put the ramp's top at the first step: campaign flight
+    910 (35 kts, moderate world, a wire 103 m ahead needing 20 m) started
+    with the reference 14 m above the vehicle, flew full collective, swung
+    ±40° in yaw and pitched to −76° (diverged); with the reach it climbs the
+    parabola, the speed adaptation slows for it, and it reaches the goal.
 
 Go-around (cylinders), the lateral method is a setting:
     ``"bounds"`` (§6.2): in the route frame (along-track u = current
@@ -147,6 +157,7 @@ class AvoidanceConfig:
     bounds_reference: str = "shifted"  # "shifted" (reference moved into the band) or "straight" (thesis §6.2)
     recovery_mps: float = 2.0  # lateral speed assumed when the vehicle is already inside a margin
     lateral_accel_mps2: float = 5.66  # the shifted reference's sideways reach ½ a t² (g·tan 30°; docstring)
+    climb_accel_mps2: float = 1.5  # the raised reference's upward reach ½ a t² from the vehicle (docstring)
     constraint_horizon_s: float = 5.0  # obstacle rows only at k·dt ≤ this (see "Constraint horizon")
 
     def __post_init__(self):
@@ -157,7 +168,7 @@ class AvoidanceConfig:
         if self.lateral not in LATERAL_METHODS:
             raise ConfigError(f"lateral avoidance method must be one of {LATERAL_METHODS}, got {self.lateral!r}")
         for name in ("sensor_range_m", "wire_zone_m", "climb_rate_mps", "max_path_angle_deg", "constraint_horizon_s",
-                     "recovery_mps", "lateral_accel_mps2"):
+                     "recovery_mps", "lateral_accel_mps2", "climb_accel_mps2"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"obstacle setting {name} must be positive, got {v}")
@@ -333,9 +344,15 @@ class ObstacleAvoidance:
                 de[1:] += sh * rr[1]
             n_new, e_new = ref.n + dn, ref.e + de
             ground = self.terrain.elevation(n_new, e_new)
-            # ψ turns with the path (eq. 13): add the change of the segment headings (keeps target pointing)
+            # ψ turns with the path (eq. 13): add the change of the segment headings (keeps target pointing).
+            # The first segment runs from the vehicle's own (unshifted) position to the shifted k = 1: its
+            # change is the shift's jump (up to atan(2 m / V·dt), 60° at 45 kts), not the path's turn, so
+            # k = 1 takes the next segment's (campaign flight 114: ψ_ref[1] 26° off ψ_ref[0] and ψ_ref[2]
+            # at every update, which the heading weight chased into a yaw oscillation)
             turn = np.zeros(n_steps + 1)
             turn[1:] = wrap(np.arctan2(np.diff(e_new), np.diff(n_new)) - np.arctan2(np.diff(ref.e), np.diff(ref.n)))
+            if n_steps >= 2:
+                turn[1] = turn[2]
             ref = _replace(ref, n=n_new, e=e_new, h=ref.h - ref.terrain + ground, terrain=ground, psi=ref.psi + turn)
         steps, coeffs, lo, hi = [np.zeros(0, int)], [np.zeros((0, 4))], [np.zeros(0)], [np.zeros(0)]
         for st, nrm, value in bound_rows:  # side·r·y ≥ side·bound
@@ -355,7 +372,7 @@ class ObstacleAvoidance:
         return ref, rows
 
     # -- go-over ---------------------------------------------------------------------------------
-    def _over(self, ref, n_steps):
+    def _over(self, ref, n_steps, altitude_m=None, climb_mps=0.0):
         cfg = self.cfg
         wires = [o for o in self.known if isinstance(o, Wire)]
         floor = np.full(n_steps + 1, -np.inf)
@@ -386,6 +403,10 @@ class ObstacleAvoidance:
                 flat = self.speed * (self.update_period + cfg.response_s)
                 length = max(climb, 0.0) / math.tan(max_path_angle_rad(self.speed, cfg))
                 h_new = np.maximum(h_new, smooth_ramp(d - cfg.wire_zone_m - flat, length, target, ref.h))
+        if altitude_m is not None and wires:  # the reach from the vehicle's own height (module docstring)
+            t = np.arange(n_steps + 1) * self._dt
+            reach = altitude_m + cfg.ref_above_floor_m + max(climb_mps, 0.0) * t + 0.5 * cfg.climb_accel_mps2 * t * t
+            h_new = np.where(h_new > ref.h, np.maximum(ref.h, np.minimum(h_new, reach)), h_new)
         idx = np.nonzero(np.isfinite(floor[1:]))[0]
         self.info.wire_steps = len(idx)
         self.info.lead_m = lead_used
@@ -406,8 +427,10 @@ class ObstacleAvoidance:
         q = a + t[:, None] * ab
         return q[int(np.argmin(np.hypot(*(q - p).T)))]
 
-    def shape(self, x_ne, ref, dt: float):
-        """(reference, OutputConstraints) for an MPC update at horizontal position ``x_ne``."""
+    def shape(self, x_ne, ref, dt: float, altitude_m: float | None = None, climb_mps: float = 0.0):
+        """(reference, OutputConstraints) for an MPC update at horizontal position ``x_ne``; ``altitude_m``
+        (m MSL) and ``climb_mps`` (m/s, up) of the vehicle bound the raised reference's reach (module
+        docstring; None: no bound)."""
         self._dt = dt
         self.info = AvoidanceInfo(sides=self.info.sides)
         p = np.asarray(x_ne, dtype=float)[:2]
@@ -415,7 +438,7 @@ class ObstacleAvoidance:
         if not self.known:
             return ref, OutputConstraints.empty()
         ref, lateral = self._lateral(p, ref, n_steps)
-        ref, over = self._over(ref, n_steps)
+        ref, over = self._over(ref, n_steps, altitude_m, climb_mps)
         extra = OutputConstraints.concat([lateral, over])
         keep = extra.step * dt <= self.cfg.constraint_horizon_s + 1e-9
         if not np.all(keep):

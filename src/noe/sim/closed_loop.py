@@ -572,12 +572,14 @@ def run_closed_loop(
                     shaped, extra = ref_h, None
                     if obstacles is not None:
                         obstacles.sense((x[State.N], x[State.E], -x[State.D]), t)  # what is really in range
-                        shaped, extra = obstacles.shape((xc[State.N], xc[State.E]), ref_h, dt)
+                        climb_now = -float(velocity_ned(xc)[2])
+                        shaped, extra = obstacles.shape((xc[State.N], xc[State.E]), ref_h, dt, -xc[State.D], climb_now)
                     if speed is not None:  # slower ahead of a climb it cannot follow at speed: re-time, re-shape
                         retimed = speed.adapt(ref_h, shaped, dt, n_u * dt,
                                               vehicle_mps=along_path_speed(ref_h, velocity_ned(xc)))
                         if retimed is not None:
-                            shaped, extra = (obstacles.shape((xc[State.N], xc[State.E]), retimed, dt)
+                            shaped, extra = (obstacles.shape((xc[State.N], xc[State.E]), retimed, dt, -xc[State.D],
+                                                             climb_now)
                                              if obstacles is not None else (retimed, None))
                     ref_h = shaped
                     plan, info = (controller.step(xc, ref_h, extra) if extra is not None
