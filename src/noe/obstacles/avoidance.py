@@ -130,6 +130,7 @@ import numpy as np
 
 from noe.control.constraints import QP_INF, OutputConstraints
 from noe.errors import ConfigError
+from noe.guidance.speed import PULL_MPS2
 from noe.obstacles.model import Cylinder, ObstacleSet, Wire
 from noe.obstacles.sensing import DEFAULT_SENSOR_RANGE_M, RangeSensor
 from noe.units import wrap_angle as wrap
@@ -157,7 +158,7 @@ class AvoidanceConfig:
     bounds_reference: str = "shifted"  # "shifted" (reference moved into the band) or "straight" (thesis §6.2)
     recovery_mps: float = 2.0  # lateral speed assumed when the vehicle is already inside a margin
     lateral_accel_mps2: float = 5.66  # the shifted reference's sideways reach ½ a t² (g·tan 30°; docstring)
-    climb_accel_mps2: float = 1.5  # the raised reference's upward reach ½ a t² from the vehicle (docstring)
+    climb_accel_mps2: float = PULL_MPS2  # the raised reference's upward reach ½ a t² from the vehicle (docstring)
     constraint_horizon_s: float = 5.0  # obstacle rows only at k·dt ≤ this (see "Constraint horizon")
 
     def __post_init__(self):
