@@ -570,13 +570,13 @@ def run_closed_loop(
                     wall = time.perf_counter()
                     ref_ms = 1e3 * (wall - w_ref)
                     shaped, extra = ref_h, None
+                    v_now = velocity_ned(xc)  # ground velocity: its climb and along-path speed bound the shaping
+                    climb_now = -float(v_now[2])
                     if obstacles is not None:
                         obstacles.sense((x[State.N], x[State.E], -x[State.D]), t)  # what is really in range
-                        climb_now = -float(velocity_ned(xc)[2])
                         shaped, extra = obstacles.shape((xc[State.N], xc[State.E]), ref_h, dt, -xc[State.D], climb_now)
                     if speed is not None:  # slower ahead of a climb it cannot follow at speed: re-time, re-shape
-                        retimed = speed.adapt(ref_h, shaped, dt, n_u * dt,
-                                              vehicle_mps=along_path_speed(ref_h, velocity_ned(xc)))
+                        retimed = speed.adapt(ref_h, shaped, dt, n_u * dt, vehicle_mps=along_path_speed(ref_h, v_now))
                         if retimed is not None:
                             shaped, extra = (obstacles.shape((xc[State.N], xc[State.E]), retimed, dt, -xc[State.D],
                                                              climb_now)
