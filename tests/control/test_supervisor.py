@@ -21,6 +21,7 @@ from noe.control.supervisor import (
     BACKUP_CLIMB_MPS,
     BACKUP_MIN_S,
     K_VSPEED,
+    RETRY_STEP_SCALE,
     ClimbAwayLaw,
     HealthLimits,
     Supervisor,
@@ -260,6 +261,100 @@ def test_supervisor_relinearises_then_backs_up_then_resumes():
         else:
             assert np.all(u == u[0]) and u[0] >= 1.0  # the scripted commands
     assert sup.counts == {"relinearised": 1, "backup": min_updates + 1, "resumed": 1}
+
+
+class ScaledInner(ScriptedInner):
+    """Every update succeeds, keeping the scripted share of its step (``UpdateInfo.step_scale``); the plan is
+    the call's number, and ``snapshot`` / ``restore`` record what they were given."""
+
+    def __init__(self, scales):
+        super().__init__(["ok"] * len(scales))
+        self.scales, self.state, self.restored = list(scales), "start", []
+
+    def step(self, x, ref, extra=None):
+        plan, info = super().step(x, ref, extra)
+        info.step_scale = self.scales[self.calls - 1]
+        self.state = f"after call {self.calls}"
+        return plan, info
+
+    def snapshot(self):
+        return self.state
+
+    def restore(self, snap):
+        self.restored.append(snap)
+        self.state = snap
+
+
+def test_supervisor_retries_a_cut_step_from_trim_and_keeps_the_better():
+    """A step cut to ≤ RETRY_STEP_SCALE is retried after a reset: the retry is kept (marked "relinearised")
+    when it keeps more of its step, else the first update is restored and flown unmarked."""
+    cut = RETRY_STEP_SCALE / 2.0
+    inner = ScaledInner([1.0,  # a whole step: no retry
+                         RETRY_STEP_SCALE, 1.0,  # cut to the threshold: retried, the retry kept
+                         cut, cut])  # cut, and the retry no better: the first restored
+    sup = Supervisor(inner)
+    x = bad_state("level")
+    marks, plans = [], []
+    for _update in range(3):
+        plan, info = sup.step(x, None)
+        marks.append(info.intervention)
+        plans.append(float(plan[0, 0]))
+    assert marks == ["", "relinearised", ""]
+    assert plans == [1.0, 3.0, 4.0]  # the retry's plan (call 3), then the first try's (call 4)
+    assert inner.calls == 5 and inner.resets == 1 + 2  # the supervisor's own reset, one per retry
+    assert inner.restored == ["after call 4"]  # the state right after the first try, not the retry's
+    assert sup.counts["relinearised"] == 1
+
+
+def test_mpc_snapshot_restore_undoes_an_update():
+    """BasisMPC.snapshot / restore: an update, then reset + a second update, then restore: the next update
+    is the one the first update alone leads to, bit for bit (the plan, the disturbance window)."""
+    terrain = SineHills([(20.0, 400.0)])
+    route = Route(start_ne=(0.0, 0.0), goal_ne=(400.0, 0.0), speed_mps=10.0)
+    x0, u_trim = initial_state(terrain, route, PARAMS)
+    ref = StraightLineReference(terrain, route.goal_ne, route.speed_mps, route.agl_m)
+
+    def flown(retry: bool):
+        mpc = BasisMPC(PARAMS, terrain, u_trim, MPCConfig(), x_trim=x0)
+        plant = HelicopterPlant(PARAMS, DT)
+        x = np.array(x0)
+        plans = []
+        for update in range(3):
+            horizon = ref.sample((x[State.N], x[State.E]), mpc.n_steps, DT)
+            plan, _ = mpc.step(x, horizon)
+            if retry and update == 1:
+                snap = mpc.snapshot()
+                mpc.reset()
+                other, _ = mpc.step(x, horizon)
+                assert not np.array_equal(other, plan)  # from trim: a different update
+                mpc.restore(snap)
+            plans.append(plan)
+            for j in range(mpc.update_steps):
+                x = plant.step(x, mpc.actuate(j, x, plan))
+        return plans
+
+    for a, b in zip(flown(False), flown(True), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_cut_step_retry_flies_the_speed_onset_at_55_kts():
+    """The robustness grid's ``ahead_-50deg_55kts``: level at 55 kts, a −50° slope 300 m ahead, speed adaptation.
+    Its first 20 s (the speed profile's onset and the slope's edge at n = 300 m): without the retry the
+    shifted nominal kept 1/16 of every step from 2 s to 9 s, the vehicle pitched 58° nose down and rose
+    22.8 m above its 6 m (measured at 530e863); with it the largest |AGL error| is 1.46 m (1.51 m before the
+    speed cap of fbdb3b0)."""
+    from noe.guidance.speed import SpeedAdaptation
+
+    slope, speed = math.radians(-50.0), 55 * 0.514444
+    route = Route((0.0, 0.0), (300.0 + 40.0 * speed, 0.0), speed)
+    ground = Ramp(slope, 0.0, 0.0, level_m=300.0, bounds=(-2000.0, route.goal_ne[0] + 2000.0, -2000.0, 2000.0))
+    x0, _ = initial_state(ground, route, PARAMS)
+    r = run_closed_loop(ground, route, MPCConfig(), PARAMS, x0=x0, time_limit_s=20.0, supervise=True,
+                        speed=SpeedAdaptation(ground, route.speed_mps))
+    assert r.status is RunStatus.TIME_LIMIT, r.message
+    assert "relinearised" in set(r.mpc["intervention"])
+    assert np.max(np.abs(r.agl - route.agl_m)) < 2.0  # 1.46 m measured; 22.8 m without the retry
+    assert np.max(np.abs(r.x[:, State.THETA])) < math.radians(30.0)  # 58° without the retry
 
 
 class FailingSolver:

@@ -205,6 +205,14 @@ class DisturbanceEstimator:
         """Close the open window without using it."""
         self._open, self._states, self._applied = False, [], []
 
+    def window(self) -> tuple:
+        """The open window (for :meth:`reopen`): whether open, its states and controls so far."""
+        return self._open, list(self._states), list(self._applied)
+
+    def reopen(self, window: tuple) -> None:
+        """Back to a :meth:`window` taken earlier."""
+        self._open, self._states, self._applied = window[0], list(window[1]), list(window[2])
+
     def start(self) -> None:
         """Open a window: the (state, control) pairs of the control steps from now on are recorded."""
         self._open, self._states, self._applied = True, [], []

@@ -56,6 +56,7 @@ class UpdateInfo:
     cost: float = math.nan  # the controller's horizon cost at its solution (MPC: linearised J)
     n_active: int = 0  # active inequality rows at the solution
     slack_m: float = 0.0  # largest predicted violation of a softened state constraint
+    step_scale: float = 1.0  # share of the QP's step kept by the MPC's tilt backtracking (1: the whole step)
     detail: str = ""
     profile: dict[str, float] = field(default_factory=dict)  # s per stage (noe.control.mpc.PROFILE_STAGES)
     intervention: str = ""  # what a supervisor did (noe.control.supervisor): "", "relinearised", "backup", "resumed"

@@ -370,6 +370,18 @@ class BasisMPC(OpenLoopCommands):
         if self.estimator is not None:
             self.estimator.forget()
 
+    def snapshot(self) -> tuple:
+        """What an update changes (the plan and what was kept of the last solution, the disturbance window):
+        :meth:`restore` puts it back, so a supervisor can try a second linearisation and keep the first."""
+        window = None if self.estimator is None else self.estimator.window()
+        return self.plan, self.last_prediction, self.last_alpha, self._last_sign, window
+
+    def restore(self, snap: tuple) -> None:
+        """Back to a :meth:`snapshot`."""
+        self.plan, self.last_prediction, self.last_alpha, self._last_sign, window = snap
+        if window is not None:
+            self.estimator.reopen(window)
+
     def reset_disturbance(self) -> None:
         """Forget the disturbance estimate (d̂ = 0) as well as the previous plan."""
         self.reset()
@@ -577,6 +589,7 @@ class BasisMPC(OpenLoopCommands):
             scale *= 0.5
         if scale < 1.0:
             info.detail = f"step={scale:g}"
+        info.step_scale = scale
         return scale * alpha
 
     def _shifted_working_set(self, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:

@@ -302,6 +302,14 @@ def _thrust_up_share(x: np.ndarray, u: np.ndarray) -> float:
 
 # ------------------------------------------------------------------------------ the supervisor
 
+RETRY_STEP_SCALE = 1.0 / 8.0
+"""A successful update whose tilt backtracking kept this share of the QP's step or less
+(``UpdateInfo.step_scale``) is retried from trim, and the retry is kept when it keeps more of its step.
+Kept steps this small mean the nominal the QP was linearised about has stopped describing the vehicle:
+the robustness grid's ``ahead_-50deg_55kts`` (a speed-profile onset at 55 kts) kept 1/16 of every step
+from 2 s to 9 s, its shifted nominal's cost growing 2.5e5 → 1.2e6, while the same update from trim cost
+53 (docs/architecture.md, "The supervisor")."""
+
 INTERVENTIONS = ("relinearised", "backup", "resumed")
 """Values of ``UpdateInfo.intervention`` besides "" (none)."""
 
@@ -379,6 +387,21 @@ class Supervisor:
         out.intervention = "backup"
         return np.tile(u, (self.update_steps, 1)), out
 
+    def _retry_from_trim(self, x, ref, extra, plan, info):
+        """The update (plan, info) kept little of its step: the same update linearised about trim, kept
+        when it keeps more of its step (else the first, restored as it was)."""
+        first_state = self.inner.snapshot()
+        self.inner.reset()
+        plan2, info2 = self._try(x, ref, extra)
+        if plan2 is not None and info2.step_scale > info.step_scale:
+            info2.qp_iterations += info.qp_iterations
+            info2.qp_time_s += info.qp_time_s
+            info2.iteration_time_s += info.iteration_time_s
+            return plan2, self._mark(info2, "relinearised",
+                                     f"relinearised after step={info.step_scale:g}")
+        self.inner.restore(first_state)
+        return plan, info
+
     def step(self, x, ref, extra=None):
         t0 = time.perf_counter()
         self._ref = ref
@@ -391,8 +414,11 @@ class Supervisor:
                 self.in_backup = False
                 return plan, self._mark(info, "resumed", f"resumed after {self._backup_updates} backup updates")
             return self._backup_plan(x, info, f"backup (inner {info.status.value}: {info.detail})", t0)
+        snap = self.inner.snapshot() if hasattr(self.inner, "snapshot") else None
         plan, info = self._try(x, ref, extra)
         if plan is not None:
+            if info.step_scale <= RETRY_STEP_SCALE and snap is not None:
+                return self._retry_from_trim(x, ref, extra, plan, info)
             return plan, info
         first = info
         self.inner.reset()
