@@ -38,6 +38,29 @@ def test_the_full_plan_flies_the_issues_flights():
             assert by_key.setdefault(j["key"], j) == j
 
 
+def test_entry_bound_is_the_closed_form_on_a_plane():
+    """W.entry_bound_m on a plane descending at γ: ideal actuators, e = v tanγ t − g t²/2 (max (v tanγ)²/2g
+    at t = v tanγ/g); a pure rate limit r that has not yet cut the thrust to 0, e = v tanγ t − r t³/6 (max
+    at t = √(2 v tanγ/r)); a delay d shifts the ideal cut by d: e = b t − g (t − d)²/2, max at t = b/g + d."""
+    import math
+
+    from noe.terrain import Ramp
+
+    g, v, gam = 9.80665, 10.0, math.radians(20.0)
+    ramp, b = Ramp(-gam, 0.0, 0.0), v * math.tan(gam)
+    e, t = W.entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g)
+    assert e == pytest.approx(b * b / (2 * g), rel=1e-5) and t == pytest.approx(b / g, abs=1e-3)
+    r = g  # the cut takes 1 s; the max comes at 0.86 s
+    tm = math.sqrt(2 * b / r)
+    e, t = W.entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, rate=r)
+    assert tm < g / r and e == pytest.approx(b * tm - r * tm ** 3 / 6, rel=1e-4) and t == pytest.approx(tm, abs=2e-3)
+    d = 0.05
+    e, t = W.entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, delay_s=d)
+    assert e == pytest.approx(b * (b / g + d) - b * b / (2 * g), rel=1e-4)
+    east, _ = W.entry_bound_m(Ramp(-gam, math.pi / 2), (0.0, 0.0), math.pi / 2, v, g)  # heading along the fall
+    assert east == pytest.approx(b * b / (2 * g), rel=1e-5)
+
+
 def test_nees_band_is_the_chi_square_interval_of_the_mean():
     lo, hi = W.nees_band(1)
     assert (lo, hi) == pytest.approx((scipy.stats.chi2.ppf(0.025, 9), scipy.stats.chi2.ppf(0.975, 9)))

@@ -69,6 +69,66 @@ START_S = 5.0
 transient (the level entry onto the descending slope, flown with the truth's rate-limited thrust)."""
 
 
+def entry_bound_m(terrain, start_ne, heading_rad: float, speed_mps: float, thrust0: float, *, tau_s: float = 0.0,
+                  rate: float = math.inf, delay_s: float = 0.0, g: float = 9.80665, seconds: float = 3.0,
+                  h: float = 0.001) -> tuple[float, float]:
+    """(least max AGL error (m), its time (s)) any controller can have from a trimmed *level* entry.
+
+    The vehicle starts at its AGL target over ``terrain`` at ``start_ne`` (m), flying level along
+    ``heading_rad`` at ``speed_mps`` with main-rotor thrust ``thrust0`` (m/s², ≈ g at trim).  The fastest it
+    can follow a falling terrain is to cut the thrust to zero at t = 0: the cut reaches the rotor after
+    ``delay_s`` through the truth actuator (``u̇ = clip((0 − u)/τ, ±rate)``: noe.world.truth.actuator_substep,
+    τ = ``tau_s``), attitude level, horizontal speed held.  The AGL error is then at least
+    e(t) = (T(start) − T(path at v·t)) − drop(t), drop'' = g − thrust; its maximum over ``seconds`` is a floor
+    under the flight's max |AGL error| (tilting the thrust adds a little downward acceleration only once the
+    body has rotated, which this leaves out).  Ideal actuators (τ = 0, no rate limit, no delay) on a plane
+    descending at γ: e = v tanγ t − g t²/2, max (v tanγ)²/(2g)."""
+    from noe.vehicle.kernels import NU
+    from noe.world.truth import actuator_substep
+
+    tau, r = np.full(NU, float(tau_s)), np.full(NU, float(rate))
+    u = np.full(NU, float(thrust0))
+    cut = np.zeros(NU)
+    steps = int(round(seconds / h))
+    t = np.arange(1, steps + 1) * h
+    thrust = np.empty(steps)
+    for k in range(steps):
+        if (k + 1) * h <= delay_s + 1e-12:  # the old command still acts
+            thrust[k] = thrust0
+            continue
+        u, mean = actuator_substep(u, cut, h, tau, r)
+        thrust[k] = mean[0]
+    a = g - thrust  # down (m/s²), each step's mean
+    vz = np.cumsum(a) * h  # down (m/s) at each step's end
+    drop = np.cumsum(vz) * h - 0.5 * h * h * np.cumsum(a)  # exact for a constant acceleration per step
+    s = speed_mps * t
+    n = start_ne[0] + s * math.cos(heading_rad)
+    e = start_ne[1] + s * math.sin(heading_rad)
+    fall = float(terrain.elevation(start_ne[0], start_ne[1])) - np.asarray(terrain.elevation(n, e), dtype=float)
+    err = fall - drop
+    k = int(np.argmax(err))
+    return float(err[k]), float(t[k])
+
+
+def scenario_entry_bound_m(speed_kts: float, dt: float = 0.05) -> tuple[float, float]:
+    """:func:`entry_bound_m` for :data:`SCENARIO`'s level entry at ``speed_kts`` with the presets' thrust
+    actuator (noe.world.truth.preset_actuators) and the model vehicle's level trim thrust at that speed."""
+    from noe.mission import prepare_flight
+    from noe.scenario import load_scenario
+    from noe.units import KNOT_MPS
+    from noe.vehicle import Control, HelicopterParams, trim_forward
+    from noe.world.truth import preset_actuators
+
+    prepared = prepare_flight(load_scenario(SCENARIO))
+    route = prepared.route
+    speed = float(speed_kts) * KNOT_MPS
+    _, u_trim = trim_forward(speed, route.heading_rad, HelicopterParams())
+    act = preset_actuators(dt)
+    return entry_bound_m(prepared.terrain, route.start_ne, route.heading_rad, speed,
+                         float(u_trim[Control.T_MR]), tau_s=act["actuator_tau_s"][Control.T_MR],
+                         rate=act["rate_limit"][Control.T_MR], delay_s=act["delay_s"])
+
+
 # ------------------------------------------------------------------------------------------- one flight
 
 
@@ -493,7 +553,8 @@ def _part_accept(jobs, rs, out_dir, sweep_jobs, sweep_rs, entry: str = "level") 
         calm = [r for j, r in zip(sweep_jobs, sweep_rs) if j["world"]["preset"] == "calm" and j["speed_kts"] == v
                 and not on_path]  # the sweep flies the level entry
         calm_max = f"{calm[0]['agl_max_m']:.3g} at t = {calm[0]['agl_max_t_s']:.1f} s" if calm else "–"
-        diag.append([f"{v:g} kts", calm_max, int(np.sum(maxes > TARGET_AGL_MAX_M)),
+        bound = "–" if on_path else "{:.3g} at t = {:.2f} s".format(*scenario_entry_bound_m(v))
+        diag.append([f"{v:g} kts", calm_max, bound, int(np.sum(maxes > TARGET_AGL_MAX_M)),
                      int(np.sum((maxes > TARGET_AGL_MAX_M) & (at < START_S))),
                      float(np.max(late)), int(np.sum(late > TARGET_AGL_MAX_M)),
                      float(np.max(start_est)) if start_est else math.nan])
@@ -504,13 +565,17 @@ def _part_accept(jobs, rs, out_dir, sweep_jobs, sweep_rs, entry: str = "level") 
             f"update cuts the thrust toward zero to follow it down — the calm world, whose plant is the model with "
             f"ideal actuators, has its own max there (first column); the truth vehicle's thrust is rate-limited "
             f"(2 g/s), lagged (0.07 s) and delayed (one period) and starts at its trim thrust, so the cut takes "
-            f"≈ 0.45 s and the vehicle is carried level over the falling slope meanwhile.  The navigation filter's "
+            f"≈ 0.45 s and the vehicle is carried level over the falling slope meanwhile.  No controller can do better "
+            f"than cutting the thrust to zero at t = 0 (second column: noe.studies.world.entry_bound_m, that cut "
+            f"through the truth's thrust actuator, attitude level; the target is out of reach where it exceeds "
+            f"{TARGET_AGL_MAX_M:g} m).  The navigation filter's "
             f"first estimate (last column: its AGL error at t = 0) is what the first MPC update acts on.  The max "
             f"over t ≥ {START_S:g} s shows the flight after that start:"), "",
-           common.md_table(["speed", "calm: max |AGL error| m", f"flights with max > {TARGET_AGL_MAX_M:g} m",
+           common.md_table(["speed", "calm: max |AGL error| m", "least max any controller m",
+                            f"flights with max > {TARGET_AGL_MAX_M:g} m",
                             f"… of which max at t < {START_S:g} s", f"worst max for t ≥ {START_S:g} s m",
                             f"flights > {TARGET_AGL_MAX_M:g} m for t ≥ {START_S:g} s",
-                            "worst |estimate − true AGL| at t = 0 m"], diag, fmt="{:.3g}", align="lrrrrrr"), ""]
+                            "worst |estimate − true AGL| at t = 0 m"], diag, fmt="{:.3g}", align="lrrrrrrr"), ""]
     if split_rows:
         md += ["Where the AGL error comes from (RMS over the flight, mean over the seeds): the true error is the "
                "error the controller saw in its estimate minus the estimate's own AGL error.", "",

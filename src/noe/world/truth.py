@@ -560,9 +560,17 @@ def world_preset(name: str, seed: int, params: HelicopterParams | None = None, *
     if name == "calm":
         kw = {"params": params} if not spread else draw_truth_params(params, seed, spread)
         return atm, kw
+    kw = draw_truth_params(params, seed, PRESET_SPREAD if spread is None else spread)
+    kw.update(rotor=rotor, **preset_actuators(dt, rotor))
+    return atm, kw
+
+
+def preset_actuators(dt: float = 0.05, rotor: RotorAero | None = None) -> dict:
+    """The presets' actuators as TruthPlant keywords (see :func:`world_preset`): ``actuator_tau_s`` (the
+    Pitt–Peters inflow time constant on the thrusts, the flapping lag on the cyclics), ``rate_limit``
+    (:data:`PRESET_RATE_LIMIT`), ``delay_s`` (:data:`PRESET_DELAY_PERIODS` control periods of ``dt`` s)."""
+    rotor = rotor or RotorAero()
     omega = rotor.tip_speed_mps / rotor.radius_m
     tau_thrust = 0.849 / (4.0 * rotor.inflow * omega)
-    kw = draw_truth_params(params, seed, PRESET_SPREAD if spread is None else spread)
-    kw.update(rotor=rotor, actuator_tau_s=(tau_thrust, rotor.flap_lag_s, rotor.flap_lag_s, tau_thrust),
-              rate_limit=PRESET_RATE_LIMIT, delay_s=PRESET_DELAY_PERIODS * float(dt))
-    return atm, kw
+    return {"actuator_tau_s": (tau_thrust, rotor.flap_lag_s, rotor.flap_lag_s, tau_thrust),
+            "rate_limit": PRESET_RATE_LIMIT, "delay_s": PRESET_DELAY_PERIODS * float(dt)}
