@@ -322,7 +322,8 @@ class Supervisor:
     ("relinearised"); on a second failure the backup law (``backup``, default
     :class:`ClimbAwayLaw` on ``inner.terrain``) for at least ``min_backup_s``, the inner
     controller tried (after a reset) at every later update and resumed the first time it
-    succeeds ("resumed").  While in backup, ``actuate`` returns the backup law's control at the
+    succeeds ("resumed").  A successful update that kept ≤ :data:`RETRY_STEP_SCALE` of its step is
+    retried from trim (:meth:`_retry_from_trim`).  While in backup, ``actuate`` returns the backup law's control at the
     measured state and every update is marked "backup".  A prediction that leaves the terrain
     (``TerrainError`` from the inner controller) counts as a failed update."""
 
