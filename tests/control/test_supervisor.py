@@ -99,6 +99,37 @@ def test_backup_levels_holds_heading_and_climbs_to_the_safe_height(name):
     assert h.min() > 6.0 - 3.0  # the worst initial sink (20° nose down) costs < 3 m
 
 
+@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("speed, kick", [(25.0, "level"), (15.0, "banked 30°")])
+def test_backup_holds_in_the_moderate_truth_world(seed, speed, kick):
+    """The law in the moderate world's truth plant (a ±10 % vehicle, rotor aerodynamics, Dryden turbulence in a
+    sheared 30 kt wind, 0.05–0.07 s actuator lags, rate limits, one period of command delay) for 20 s.  The
+    gain designed without the delay diverged in all four of these (7–19 s; BACKUP_DELAY_STEPS' docstring);
+    designed with it, it levels and climbs to its safe height."""
+    from noe.world.truth import TruthPlant, world_preset
+
+    atm, kw = world_preset("moderate", seed, PARAMS, dt=DT, terrain=Flat(0.0))
+    plant = TruthPlant(dt=DT, atmosphere=atm, **kw)
+    x, u = trim_forward(speed, 0.0, PARAMS)
+    x = np.array(x, dtype=float)
+    x[State.D] = -6.0
+    if kick == "banked 30°":
+        x[State.PHI] = math.radians(30.0)
+    plant.reset(np.asarray(u, dtype=float))
+    law = ClimbAwayLaw(PARAMS, DT, Flat(0.0))
+    law.engage(x)
+    tilt = []
+    for k in range(400):
+        if k % 10 == 0:
+            law.retarget(x)
+        x = plant.step(x, law.control(x))
+        tilt.append(max(abs(x[State.PHI]), abs(x[State.THETA])))
+    assert np.all(np.isfinite(x))
+    assert max(tilt) < math.radians(45.0)
+    assert max(tilt[-100:]) < math.radians(15.0)  # the last 5 s: level in the turbulence
+    assert -x[State.D] == pytest.approx(BACKUP_AGL_M, abs=3.0)
+
+
 @pytest.mark.parametrize("name", list(LEVEL_BY_S))
 def test_backup_climbs_at_the_commanded_rate(name):
     """Tolerance: the vertical loop is first order with τ = 1/K_VS = 0.67 s, and the largest initial
@@ -251,13 +282,14 @@ def test_supervisor_relinearises_then_backs_up_then_resumes():
         plan, info = sup.step(x, None)
         assert plan is not None and plan.shape == (10, 4) and info.status.ok
         marks.append(info.intervention)
-        plans.append((sup.in_backup, sup.actuate(0, x, plan)))
+        expected = sup.backup.control(x, advance=False) if sup.in_backup else None  # the law's, with its history
+        plans.append((sup.in_backup, sup.actuate(0, x, plan), expected))
     assert marks == ["", "relinearised", "backup"] + ["backup"] * (min_updates - 1) + ["backup", "resumed", ""]
     assert inner.calls == 8  # not tried during the first BACKUP_MIN_S of backup
     assert inner.resets == 1 + 1 + 1 + 2  # relinearise, after the backup's failed retry, before each try
-    for in_backup, u in plans:
+    for in_backup, u, expected in plans:
         if in_backup:  # the backup law's control at the measured state, not the commands
-            np.testing.assert_allclose(u, sup.backup.control(x))
+            np.testing.assert_array_equal(u, expected)
         else:
             assert np.all(u == u[0]) and u[0] >= 1.0  # the scripted commands
     assert sup.counts == {"relinearised": 1, "backup": min_updates + 1, "resumed": 1}

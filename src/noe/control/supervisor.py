@@ -186,14 +186,38 @@ BACKUP_Q = np.diag([0.05, 0.05, 1.0, 1.0, 1.0, 100.0, 100.0, 20.0])
 BACKUP_R = np.diag([50.0, 50.0, 0.5])
 
 
+BACKUP_DELAY_STEPS = 1
+"""Control periods between a backup command and the rotor it moves, in the backup's design model: a command
+computed in one frame reaches the servos in the next (noe.world.truth.PRESET_DELAY_PERIODS).  The LQR is
+designed on the body subsystem with that many periods of command delay (the commands in flight are states
+of the design, and fed back).  Designed without it, the law diverged in the moderate world's truth plant
+(one period of delay, 0.05–0.07 s actuator lags, rate limits) in 48 of 60 flights of 20 s (seeds 1–4,
+5 / 15 / 25 m/s, level or knocked 30° in bank, 20° in pitch, 0.5 rad/s in yaw, or all at once) — none without the
+delay, none without the rate limit — and 29 of the reliability campaign's 30 divergences had engaged it; with
+the delay in the design, 0 of 60, and on the model plant (no delay) it levels as before."""
+
+
 @functools.lru_cache(maxsize=64)
-def _backup_gain(speed_mps: float, dt: float, params: HelicopterParams):
-    """(K, z_trim offsets without ψ, u_trim) of the backup LQR about level trim at ``speed_mps``."""
+def _backup_gain(speed_mps: float, dt: float, params: HelicopterParams, delay_steps: int = BACKUP_DELAY_STEPS):
+    """(K, z_trim offsets without ψ, u_trim) of the backup LQR about level trim at ``speed_mps``.
+
+    K (3, 8 + 3·delay_steps) acts on [z − z_trim; the last ``delay_steps`` commands' offsets from trim, oldest
+    first]: the design model is z⁺ = A z + B u_{k−d}, the delayed commands a shift register."""
     x_t, u_t = trim_forward(speed_mps, 0.0, params)
     _, Ad, Bd = rk4_step_sensitivity(np.asarray(x_t, float), np.asarray(u_t, float), dt, params)
     A = Ad[np.ix_(BACKUP_Z, BACKUP_Z)]
     B = Bd[np.ix_(BACKUP_Z, BACKUP_U)]
-    P = scipy.linalg.solve_discrete_are(A, B, BACKUP_Q, BACKUP_R)
+    n, m, d = A.shape[0], B.shape[1], int(delay_steps)
+    Q = BACKUP_Q
+    if d > 0:  # state [z, u_{k−d}, …, u_{k−1}]: z⁺ = A z + B u_{k−d}, the register shifts, u_k enters last
+        A_aug = np.zeros((n + d * m, n + d * m))
+        A_aug[:n, :n], A_aug[:n, n:n + m] = A, B
+        A_aug[n:n + (d - 1) * m, n + m:] = np.eye((d - 1) * m)
+        B_aug = np.zeros((n + d * m, m))
+        B_aug[n + (d - 1) * m:, :] = np.eye(m)
+        Q = scipy.linalg.block_diag(BACKUP_Q, np.zeros((d * m, d * m)))
+        A, B = A_aug, B_aug
+    P = scipy.linalg.solve_discrete_are(A, B, Q, BACKUP_R)
     K = np.linalg.solve(BACKUP_R + B.T @ P @ B, B.T @ P @ A)
     return K, np.asarray(x_t, float)[BACKUP_Z], np.asarray(u_t, float)
 
@@ -204,9 +228,11 @@ class ClimbAwayLaw:
     ``engage(x)`` captures the heading ψ_hold and the forward ground speed V (clipped to
     [0, BACKUP_MAX_SPEED_MPS]) and designs the discrete LQR of the body subsystem
     z = [u, v, p, q, r, φ, θ, ψ] (inputs θ_R, θ_P, T_TR) from ``rk4_step_sensitivity`` about level
-    trim at V; ``control(x)`` is then, at the control rate,
+    trim at V, with :data:`BACKUP_DELAY_STEPS` periods of command delay (δu in flight: the offsets from
+    trim of the last commands, which the law remembers); ``control(x)`` — called once per control
+    period — is then
 
-        [θ_R, θ_P, T_TR] = u_trim − K (z − z_trim)          (ψ error wrapped)
+        [θ_R, θ_P, T_TR] = u_trim − K [z − z_trim; δu in flight]   (ψ error wrapped)
         T_MR = (g + a_cmd + k_D‖V‖ḣ) / c,   a_cmd = clip(K_VS (ḣ_cmd − ḣ), ±A_MAX)
         ḣ_cmd = clip(K_H (h_hold − h), ±climb)
 
@@ -236,6 +262,7 @@ class ClimbAwayLaw:
         along = float(v_ned[0] * math.cos(psi) + v_ned[1] * math.sin(psi))
         self.speed_mps = round(min(max(along, 0.0), BACKUP_MAX_SPEED_MPS) * 2.0) / 2.0  # 0.5 m/s steps (cached gains)
         self.K, self.z_trim, self.u_trim = _backup_gain(self.speed_mps, self.dt, self.params)
+        self._in_flight = np.zeros(BACKUP_DELAY_STEPS * len(BACKUP_U))  # commands not yet at the rotor (offsets)
         self.psi_hold = psi
         self.h_hold = float(-x[State.D])
         self.engaged = True
@@ -272,15 +299,19 @@ class ClimbAwayLaw:
         if math.isfinite(target):
             self.h_hold = max(self.h_hold, target)
 
-    def control(self, x: np.ndarray) -> np.ndarray:
-        """The backup's control (4,) at measured state x."""
+    def control(self, x: np.ndarray, advance: bool = True) -> np.ndarray:
+        """The backup's control (4,) at measured state x; ``advance``: it is the one flown this period (the
+        commands in flight move on; False: only a look at what it would be)."""
         x = np.asarray(x, dtype=float)
         p = self.params
         dz = x[BACKUP_Z] - self.z_trim
         dz[-1] = wrap_angle(float(x[State.PSI]) - self.psi_hold)
         u = self.u_trim.copy()
-        u[BACKUP_U] -= self.K @ dz
+        u[BACKUP_U] -= self.K @ np.concatenate([dz, self._in_flight])
         u = np.clip(u, self.u_min, self.u_max)
+        if advance and self._in_flight.size:  # this command joins the register
+            m = len(BACKUP_U)
+            self._in_flight = np.concatenate([self._in_flight[m:], u[BACKUP_U] - self.u_trim[BACKUP_U]])
         # vertical channel
         v_ned = velocity_ned(x)
         h_dot = -float(v_ned[2])
@@ -379,7 +410,7 @@ class Supervisor:
 
     def _backup_plan(self, x, info: UpdateInfo, detail: str, t0: float):
         self.backup.retarget(x, self._ref)
-        u = self.backup.control(x)
+        u = self.backup.control(x, advance=False)  # the record's plan; actuate() flies the law at each step
         out = UpdateInfo(status=UpdateStatus.FEEDBACK, qp_iterations=info.qp_iterations, qp_time_s=info.qp_time_s,
                          detail=detail)
         out.iteration_time_s = time.perf_counter() - t0
