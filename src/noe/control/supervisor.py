@@ -446,10 +446,9 @@ class Supervisor:
                 self.in_backup = False
                 return plan, self._mark(info, "resumed", f"resumed after {self._backup_updates} backup updates")
             return self._backup_plan(x, info, f"backup (inner {info.status.value}: {info.detail})", t0)
-        snap = self.inner.snapshot() if hasattr(self.inner, "snapshot") else None
         plan, info = self._try(x, ref, extra)
         if plan is not None:
-            if info.step_scale <= RETRY_STEP_SCALE and snap is not None:
+            if info.step_scale <= RETRY_STEP_SCALE and hasattr(self.inner, "snapshot"):
                 return self._retry_from_trim(x, ref, extra, plan, info)
             return plan, info
         first = info
