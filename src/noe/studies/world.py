@@ -70,7 +70,7 @@ transient (the level entry onto the descending slope, flown with the truth's rat
 
 
 def entry_bound_m(terrain, start_ne, heading_rad: float, speed_mps: float, thrust0: float, *, tau_s: float = 0.0,
-                  rate: float = math.inf, delay_s: float = 0.0, g: float = 9.80665, seconds: float = 3.0,
+                  rate: float = math.inf, delay_s: float = 0.0, g: float | None = None, seconds: float = 3.0,
                   h: float = 0.001) -> tuple[float, float]:
     """(least max AGL error (m), its time (s)) any controller can have from a trimmed *level* entry.
 
@@ -84,8 +84,10 @@ def entry_bound_m(terrain, start_ne, heading_rad: float, speed_mps: float, thrus
     body has rotated, which this leaves out).  Ideal actuators (τ = 0, no rate limit, no delay) on a plane
     descending at γ: e = v tanγ t − g t²/2, max (v tanγ)²/(2g)."""
     from noe.vehicle.kernels import NU
+    from noe.world.sensors import G_MPS2
     from noe.world.truth import actuator_substep
 
+    g = G_MPS2 if g is None else float(g)
     tau, r = np.full(NU, float(tau_s)), np.full(NU, float(rate))
     u = np.full(NU, float(thrust0))
     cut = np.zeros(NU)
