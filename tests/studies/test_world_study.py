@@ -76,7 +76,9 @@ def test_nees_consistency_of_independent_draws():
     rng = np.random.default_rng(12)
     flights = [list(rng.chisquare(9, 139)) for _ in range(20)]
     c = W.nees_consistency(flights)
-    assert c["samples"] == 2780 and c["tau"] == pytest.approx(1.0, abs=0.25)
+    # Sokal's τ ≈ 1; the batch-means τ (the band's) has a relative 1σ of √(2/19) = 0.32 from 20 flights
+    assert c["samples"] == 2780 and c["tau_window"] == pytest.approx(1.0, abs=0.25)
+    assert c["tau"] == max(c["tau_batch"], 1.0) and c["tau_batch"] == pytest.approx(1.0, abs=0.8)
     n = c["n_eff"]  # the χ² interval of the mean of N/τ draws
     assert c["band"] == pytest.approx((scipy.stats.chi2.ppf(0.025, 9 * n) / n, scipy.stats.chi2.ppf(0.975, 9 * n) / n))
     lo, hi = c["band"]
@@ -99,9 +101,32 @@ def test_nees_consistency_measures_the_correlation_time():
         z[k] = a * z[k - 1] + np.sqrt(1 - a * a) * rng.standard_normal((r, 9))
     nees = (z ** 2).sum(axis=2)
     c = W.nees_consistency([list(nees[:, i]) for i in range(r)])
-    assert c["tau"] == pytest.approx((1 + a * a) / (1 - a * a), rel=0.08)
+    assert c["tau_window"] == pytest.approx((1 + a * a) / (1 - a * a), rel=0.08)
     assert c["n_eff"] == pytest.approx(n * r / c["tau"])
     assert c["band"][0] < c["mean"] < c["band"][1]
+
+
+def test_batch_means_tau_counts_a_slow_tail_the_window_misses():
+    """NEES = |z|² with 7 fast AR(1) components (a = 0.5) and 2 slow ones (a = 0.995: the attitude errors that
+    hold for minutes).  Each z_i² has lag-j correlation ρ_i^j, ρ_i = a_i², and the variance of the mean of k
+    samples is (σ²/k)·τ_k with τ_k = mean over i of 1 + 2 Σ_(j<k) (1 − j/k) ρ_i^j (closed form: 43.4 for
+    k = 2000; 45.6 for k → ∞).  The batch-means τ measures τ_k (within 20 %: 400 chains give a relative 1σ of
+    ≈ 7 % on Gaussian means, more on these skewed ones); Sokal's window stops at ≈ 5τ(M) and returns about half."""
+    rng = np.random.default_rng(5)
+    n, r = 2000, 400
+    a = np.array([0.5] * 7 + [0.995] * 2)
+    z = np.empty((n, r, 9))
+    z[0] = rng.standard_normal((r, 9))
+    for k in range(1, n):
+        z[k] = a * z[k - 1] + np.sqrt(1 - a * a) * rng.standard_normal((r, 9))
+    nees = (z ** 2).sum(axis=2)
+    j = np.arange(1, n)
+    tau_k = float(np.mean([1 + 2 * np.sum((1 - j / n) * rho ** j) for rho in a * a]))
+    assert tau_k == pytest.approx(43.4, abs=0.1)
+    c = W.nees_consistency([list(nees[:, i]) for i in range(r)])
+    assert c["tau"] == c["tau_batch"] == pytest.approx(tau_k, rel=0.2)
+    assert c["tau_window"] < 0.6 * tau_k
+    assert c["n_eff"] == pytest.approx(n * r / c["tau_batch"])
 
 
 def test_quick_run_writes_targets_tables_and_figures(tmp_path):

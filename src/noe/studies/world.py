@@ -34,7 +34,7 @@ from noe.studies.sweep import run_sweep
 TITLE = "A realistic world (issue 12): Mt. Adams in wind and turbulence, a drawn vehicle, estimated navigation"
 
 SCENARIO = common.REPO / "scenarios" / "mt_adams.toml"
-FLIGHT_VERSION = 1
+FLIGHT_VERSION = 2
 """Bumped when :func:`fly_world` changes what it measures (part of every job, so cached flights are re-flown)."""
 
 TARGET_AGL_MEAN_M = 0.25
@@ -51,9 +51,9 @@ NEES_DOF = 9
 NEES_FROM_S = 5.0
 NEES_EVERY_S = 5.0
 """NEES samples: the navigation log's ``nees`` (9 dof: position, velocity, attitude) at t = 5, 10, 15, … s —
-5 s apart, as tests/world/test_estimator.py: the errors' slowest modes (the tilt/accelerometer-bias pair)
-decorrelate in about that, so the samples are taken as independent χ²(9) draws; t = 0 (the drawn initial
-error itself) is left out.  The study measures the samples' lag correlation to check that."""
+5 s apart; t = 0 (the drawn initial error itself) is left out.  They are not independent: the attitude errors
+(the tilt/accelerometer-bias pair, observable only through the vehicle's accelerations) stay correlated for
+minutes, so :func:`nees_consistency` measures their correlation time before it draws a band."""
 
 PLAN = {
     # part: (speeds kts, seeds); sized from the measured wall time per flight (world.md, "Cost")
@@ -154,6 +154,22 @@ def job(world: dict, speed_kts: float, seed: int, quick: bool, entry: str = "lev
             "length_m": QUICK_LENGTH_M if quick else None, "version": FLIGHT_VERSION, "entry": entry}
 
 
+COMPONENT_LAGS_S = (5.0, 60.0, 200.0)
+
+
+def _normalised_error_stats(z: np.ndarray, dt: float) -> dict:
+    """Of one error over its 1σ, z = err/σ (a consistent filter: unit variance, zero mean): ``msq`` the mean z²,
+    ``corr`` its autocorrelation E[z_t z_(t+L)] / E[z²] at each lag of :data:`COMPONENT_LAGS_S` (NaN if the
+    series is shorter)."""
+    z = np.asarray(z, dtype=float)
+    msq = float(np.mean(z * z)) if z.size else math.nan
+    corr = []
+    for lag_s in COMPONENT_LAGS_S:
+        L = int(round(lag_s / dt))
+        corr.append(float(np.mean(z[:-L] * z[L:]) / msq) if 0 < L < z.size - 1 and msq > 0 else math.nan)
+    return {"msq": msq, "corr": corr}
+
+
 def _rms(a) -> float:
     a = np.asarray(a, float)
     return float(np.sqrt(np.mean(a ** 2))) if a.size else math.nan
@@ -167,6 +183,7 @@ def fly_world(job: dict) -> dict:
     from noe.terrain import LocalFrame
     from noe.vehicle import State
     from noe.world.atmosphere import Atmosphere
+    from noe.world.navigation import ERROR_NAMES
 
     sc = load_scenario(SCENARIO)
     route = {"speed_kts": job["speed_kts"]}
@@ -241,8 +258,14 @@ def fly_world(job: dict) -> dict:
         idx = np.searchsorted(t, ts - 1e-9)
         lag = int(round(NEES_EVERY_S / dt))
         x0, x1 = nees[:-lag], nees[lag:]
+        late_rows = t >= NEES_FROM_S
         out["nees"] = {"samples": [float(v) for v in nees[idx]], "all_rows_mean": float(np.mean(nees)),
-                       "lag_corr": float(np.corrcoef(x0, x1)[0, 1]) if len(x0) > 2 else math.nan}
+                       "lag_corr": float(np.corrcoef(x0, x1)[0, 1]) if len(x0) > 2 else math.nan,
+                       # each error's own consistency: mean (error / filter 1σ)² over the rows from NEES_FROM_S,
+                       # and how long it holds: the correlation of error/1σ at COMPONENT_LAGS_S
+                       "components": {c: _normalised_error_stats(np.asarray(log[f"err_{c}"])[late_rows]
+                                                                 / np.asarray(log[f"sd_{c}"])[late_rows], dt)
+                                      for c in ERROR_NAMES}}
         if w.get("gnss_outages"):
             t0, t1 = w["gnss_outages"][0]
             eh = np.hypot(log["err_n"], log["err_e"])
@@ -352,13 +375,23 @@ def nees_band(n: float, prob: float = 0.95, dof: int = NEES_DOF) -> tuple[float,
 def nees_consistency(flights: list[list[float]], prob: float = 0.95, dof: int = NEES_DOF) -> dict:
     """Consistency of the NEES samples of independent flights (seeds), each a series 5 s apart.
 
-    The samples of one flight are correlated over tens of seconds (the tilt/accelerometer-bias and wind
-    modes), so a band that takes them as independent is too narrow.  Three views, each with what it assumes:
+    The samples of one flight are correlated (the attitude errors for minutes), so a band that takes them as
+    independent is too narrow; N correlated samples carry the information of N/τ independent ones, τ the
+    integrated autocorrelation time (in samples; 1 for independent ones).  Two estimates of τ, on the flights'
+    common length k:
 
-    * ``tau``: the integrated autocorrelation time of the samples (in samples; 1 for independent ones),
-      :func:`emcee.autocorr.integrated_time` over the flights as independent chains (their ACFs averaged, each
-      centred on its own mean; Sokal's window c = 5) on the common length; ``n_eff`` = samples / τ and
-      ``band`` the χ²(dof·n_eff)/n_eff interval of the pooled mean, ``flight_bands`` each flight's with N/τ.
+    * ``tau_window``: :func:`emcee.autocorr.integrated_time` over the flights as independent chains (their
+      ACFs averaged, each centred on its own mean; Sokal's window c = 5).  Its window stops at ≈ 5τ and
+      misses a small slow tail — exact for one AR(1) mode, biased low when a slow mode carries a small share
+      of the variance (tests/studies/test_world_study.py);
+    * ``tau_batch`` (batch means, each flight a batch): τ = k · Var(flight means) / Var(samples), the
+      definition of τ itself (Var of a mean of k correlated samples = τ σ² / k) for k ≫ τ, every lag inside
+      a flight counted; relative standard error ≈ √(2/(R − 1)) for R flights.
+
+    ``tau`` = ``tau_batch`` (≥ 1), ``n_eff`` = samples / τ, ``band`` the χ²(dof·n_eff)/n_eff interval of the
+    pooled mean and ``flight_bands`` each flight's with N/τ; ``window_band`` the same with ``tau_window``.
+    Two more views, each with what it assumes:
+
     * ``seed_t``: only the flights' independence assumed — the t interval of the mean of the flights'
       means (``ci``) and the two-sided p-value of "mean NEES = dof".
     * ``per_time``: Bar-Shalom, Li & Kirubarajan (2001, §5.4): the across-flight mean at each sample time
@@ -371,26 +404,38 @@ def nees_consistency(flights: list[list[float]], prob: float = 0.95, dof: int = 
     pooled = np.concatenate(series)
     k = min(len(f) for f in series)
     chains = np.stack([f[:k] for f in series], axis=1)  # (samples, flights)
-    tau = float(emcee.autocorr.integrated_time(chains[:, :, None], c=5, tol=0, quiet=True)[0])
-    tau = max(tau, 1.0)
+    tau_window = max(float(emcee.autocorr.integrated_time(chains[:, :, None], c=5, tol=0, quiet=True)[0]), 1.0)
+    r = len(series)
+    tau_batch = (float(k * chains.mean(axis=0).var(ddof=1) / chains.var()) if r > 1 else math.nan)
+    tau = max(tau_batch, 1.0) if math.isfinite(tau_batch) else tau_window
     n_eff = len(pooled) / tau
-    a = 0.5 * (1.0 - prob)
 
     def band(n: float) -> tuple[float, float]:
         return nees_band(n, prob, dof)
 
     means = np.array([f.mean() for f in series])
-    r = len(series)
-    half = float(scipy.stats.t.ppf(1.0 - a, r - 1) * means.std(ddof=1) / math.sqrt(r)) if r > 1 else math.inf
+    half = t_half_width(means, prob)
     p_value = float(scipy.stats.ttest_1samp(means, dof).pvalue) if r > 1 else math.nan
     lo_t, hi_t = band(r)
     across = chains.mean(axis=1)
     inside = (across >= lo_t) & (across <= hi_t)
-    return {"mean": float(pooled.mean()), "samples": len(pooled), "tau": tau, "n_eff": n_eff, "band": band(n_eff),
+    return {"mean": float(pooled.mean()), "samples": len(pooled), "tau": tau, "tau_window": tau_window,
+            "tau_batch": tau_batch, "n_eff": n_eff, "band": band(n_eff),
+            "window_band": band(len(pooled) / tau_window),
             "flight_bands": [band(len(f) / tau) for f in series],
             "seed_t": {"ci": (float(means.mean()) - half, float(means.mean()) + half), "p": p_value},
             "per_time": {"band": (lo_t, hi_t), "times": k, "inside": float(np.mean(inside)),
                          "above": float(np.mean(across > hi_t)), "below": float(np.mean(across < lo_t))}}
+
+
+def t_half_width(values, prob: float = 0.95) -> float:
+    """Half-width of the two-sided ``prob`` t interval of the mean of ``values`` (independent draws)."""
+    import scipy.stats
+
+    v = np.asarray(values, dtype=float)
+    if v.size < 2:
+        return math.inf
+    return float(scipy.stats.t.ppf(0.5 + 0.5 * prob, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
 
 
 def _statuses(rs) -> str:
@@ -711,30 +756,59 @@ def _part_nav(parts, res, out_dir, quick) -> list[str]:
         inside = sum(row[5] == "inside" for row in rows)
         inside_tau = sum(row[9] == "inside" for row in rows)
         pm, (blo, bhi), pt, st = c["mean"], c["band"], c["per_time"], c["seed_t"]
+        wlo, whi = c["window_band"]
         md += [f"NEES of the 9 errors (position, velocity, attitude) on the flights of part 1 at {v_long:g} kts "
                f"(the longest), at t = {NEES_FROM_S:g}, {NEES_FROM_S + NEES_EVERY_S:g}, … s ({NEES_EVERY_S:g} s "
                "apart, t = 0 — the aligned filter's first estimate — left out).  A consistent filter's NEES is a "
                "χ²(9) draw; the mean of N *independent* draws lies in the 95 % band χ²(9N)/N.  Samples 5 s apart "
-               "are not independent: their autocorrelation, pooled over the flights, has an integrated time of "
-               f"τ = {c['tau']:.2f} samples ({c['tau'] * NEES_EVERY_S:.0f} s; 1 for independent samples; "
-               "`emcee.autocorr.integrated_time`, Sokal's window), so N samples carry the information of N/τ "
-               "independent ones.  The mean over every row (20 Hz, what `summary[\"estimation\"][\"mean_nees\"]` "
-               "reports) is shown too, but has no band of its own.", "",
+               "are not independent, so N samples carry the information of N/τ independent ones, τ their "
+               "integrated autocorrelation time (1 for independent samples).  Measured by batch means, each flight "
+               f"a batch (τ = k·Var(flight means)/Var(samples), every lag inside a flight counted): **τ = "
+               f"{c['tau_batch']:.2f} samples** ({c['tau_batch'] * NEES_EVERY_S:.0f} s; "
+               f"±{100 * math.sqrt(2 / max(len(rows) - 1, 1)):.0f} % 1σ from {len(rows)} flights).  Sokal's "
+               "windowed estimate (`emcee.autocorr.integrated_time`, c = 5; "
+               f"earlier reports' τ) gives {c['tau_window']:.2f}: its window stops at ≈ 5τ and misses the slow "
+               "tail of the attitude errors, whose correlation lasts minutes (the second table below).  "
+               "The mean over every row (20 Hz, what `summary[\"estimation\"][\"mean_nees\"]` reports) is shown "
+               "too, but has no band of its own.", "",
                f"Pooled over the {len(rows)} flights: mean NEES **{pm:.2f}** from {c['samples']} samples.", "",
                f"- against the band of N/τ = {c['n_eff']:.0f} independent samples: [{blo:.2f}, {bhi:.2f}]: "
                f"**{'inside' if blo <= pm <= bhi else 'outside'}**; {inside_tau} of {len(rows)} flights inside "
                "their own (N/τ) band (a consistent filter: ≈ 95 %);",
+               f"- with Sokal's τ = {c['tau_window']:.2f} instead (N/τ = {c['samples'] / c['tau_window']:.0f}): "
+               f"[{wlo:.2f}, {whi:.2f}]: {'inside' if wlo <= pm <= whi else 'outside'};",
                f"- assuming only that the seeds are independent (the t interval of the {len(rows)} flights' means): "
                f"[{st['ci'][0]:.2f}, {st['ci'][1]:.2f}], p = {st['p']:.2f} for a true mean of 9;",
                f"- the across-flight mean at each of the {pt['times']} sample times (Bar-Shalom, Li & Kirubarajan "
                f"2001, §5.4) against χ²(9·{len(rows)})/{len(rows)} = [{pt['band'][0]:.2f}, {pt['band'][1]:.2f}]: "
                f"inside at {100 * pt['inside']:.1f} % of the times, above at {100 * pt['above']:.1f} %, below at "
-               f"{100 * pt['below']:.1f} % (consistent: 95 / 2.5 / 2.5 %);",
-               f"- the band that takes the samples as independent (earlier reports' only one): [{lo:.2f}, {hi:.2f}] "
+               f"{100 * pt['below']:.1f} % (consistent: 95 / 2.5 / 2.5 %; the times are as correlated as the "
+               "samples, so this fraction is uncertain by far more than a binomial count's);",
+               f"- the band that takes the samples as independent: [{lo:.2f}, {hi:.2f}] "
                f"— {inside} of {len(rows)} flights inside theirs.", "",
                common.md_table(["seed", "flight s", "samples N", "mean NEES", "band, N independent", "",
                                 "mean NEES, every row", "NEES lag-5 s correlation", "band, N/τ", ""], rows,
                                fmt="{:.3g}", align="rrrrllrrll"), ""]
+        comp = [r["nees"].get("components") for _, r in long]
+        if all(comp):
+            from noe.world.navigation import ERROR_NAMES
+
+            crow = []
+            for name in ERROR_NAMES:
+                v = np.array([d[name]["msq"] for d in comp])
+                half_c = t_half_width(v)
+                lags = np.array([d[name]["corr"] for d in comp]).T  # (lag, flight); NaN past a flight's length
+                corr = [float(np.mean(v[np.isfinite(v)])) if np.isfinite(v).any() else math.nan for v in lags]
+                crow.append([name, float(v.mean()), f"[{v.mean() - half_c:.2f}, {v.mean() + half_c:.2f}]",
+                             float(v.min()), float(v.max()), *corr])
+            md += ["Each error against its own 1σ: the mean of (error / filter 1σ)² over each flight's rows from "
+                   f"t = {NEES_FROM_S:g} s (a consistent filter: 1), over the {len(comp)} flights, with the t "
+                   "interval of the flights' values (the seeds independent), and the correlation of error/σ after "
+                   "a lag (averaged over the flights).  An error that holds for minutes is only a few independent "
+                   "draws per flight, and its (err/σ)² spreads over the seeds accordingly.", "",
+                   common.md_table(["error", "mean (err/σ)²", "95 % t interval", "least flight", "largest flight"]
+                                   + [f"correlation after {lag:g} s" for lag in COMPONENT_LAGS_S],
+                                   crow, fmt="{:.3g}", align="lrlrr" + "r" * len(COMPONENT_LAGS_S)), ""]
         nis = {}
         for _, r in long:
             for name, st in r["estimation"]["updates"].items():
@@ -841,10 +915,12 @@ def _summary(parts, res) -> list[str]:
     if long:
         c = nees_consistency([r["nees"]["samples"] for r in long])
         pm, (lo, hi), pt = c["mean"], c["band"], c["per_time"]
+        wlo, whi = c["window_band"]
         md.append(f"- **Filter consistency**: mean NEES {pm:.2f} over {c['samples']} samples 5 s apart on "
                   f"{len(long)} flights; 95 % band of N/τ = {c['n_eff']:.0f} independent samples (τ = "
-                  f"{c['tau']:.2f}: their measured autocorrelation) [{lo:.2f}, {hi:.2f}]: "
-                  f"{'inside' if lo <= pm <= hi else 'outside'}; the seeds' t interval [{c['seed_t']['ci'][0]:.2f}, "
+                  f"{c['tau']:.2f} by batch means; Sokal's window: {c['tau_window']:.2f}) [{lo:.2f}, {hi:.2f}]: "
+                  f"{'inside' if lo <= pm <= hi else 'outside'} ({'inside' if wlo <= pm <= whi else 'outside'} "
+                  f"[{wlo:.2f}, {whi:.2f}] with Sokal's τ); the seeds' t interval [{c['seed_t']['ci'][0]:.2f}, "
                   f"{c['seed_t']['ci'][1]:.2f}]; the across-flight mean inside its band at "
                   f"{100 * pt['inside']:.1f} % of the times (95 % expected; above at {100 * pt['above']:.1f} %).")
     outs = res["outage"]
