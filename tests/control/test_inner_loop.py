@@ -10,7 +10,7 @@ import pytest
 
 from noe.control import BasisMPC, BasisSpec, MPCConfig
 from noe.control.basis import basis_matrix
-from noe.control.inner_loop import InnerLoop
+from noe.control.inner_loop import InnerLoop, rate_loop_damping
 from noe.control.prediction import predict
 from noe.control.prediction_fast import FastPredictor, max_tilt_inner
 from noe.vehicle import HelicopterParams, State, trim_forward
@@ -43,6 +43,43 @@ def test_the_gain_stabilises_the_rate_subsystem():
     closed = Ad[np.ix_(z, z)] - Bd[z, :] @ inner.K
     open_radius = max(abs(np.linalg.eigvals(Ad[np.ix_(z, z)])))
     assert max(abs(np.linalg.eigvals(closed))) < 0.99 <= open_radius  # the bare rates do not decay
+
+
+def test_rate_loop_damping_closed_forms():
+    """No lag, one period of delay: the poles of z² − z + b k — complex of modulus √(b k) for b k > 1/4, two
+    real positive ones (ζ = 1) below.  A lag adds phase, so the pole moves outward; a second period of
+    delay more so."""
+    r, zeta = rate_loop_damping(-0.3333, -1.908, 0.05, 0.0)
+    assert r == pytest.approx(math.sqrt(0.3333 * 1.908), rel=1e-9)
+    disc = complex(1 - 4 * 0.3333 * 1.908) ** 0.5
+    s = np.log((1 + disc) / 2) / 0.05
+    assert zeta == pytest.approx(-s.real / abs(s), rel=1e-9)
+    r_small, zeta_small = rate_loop_damping(-0.3333, -0.3, 0.05, 0.0)  # b k = 0.1 < 1/4: real roots
+    assert r_small == pytest.approx((1 + math.sqrt(1 - 4 * 0.3333 * 0.3)) / 2, rel=1e-9) and zeta_small == 1.0
+    r_lag, _ = rate_loop_damping(-0.3333, -1.908, 0.05, 0.069)
+    r_two, _ = rate_loop_damping(-0.3333, -1.908, 0.05, 0.069, delay_steps=2)
+    assert r < r_lag < r_two
+
+
+def test_the_yaw_loop_is_damped_behind_the_presets_actuators():
+    """The yaw channel of the designed gain, behind the world presets' tail rotor (its inflow lag and one
+    control period of delay): ζ ≥ 0.4 with the tail-rotor weight 10, where weight 1 (before) left 0.07 —
+    nearly undamped, which the rate limit turned into a spin (noe.control.inner_loop.Z_R)."""
+    from noe.control.inner_loop import Z_R
+    from noe.world.truth import PRESET_DELAY_PERIODS, preset_actuators
+
+    lag = preset_actuators(DT)["actuator_tau_s"][3]
+    x, u = (np.array(a) for a in trim_forward(15.0, 0.0, P))
+    from noe.vehicle import rk4_step_sensitivity
+
+    _, _, Bd = rk4_step_sensitivity(x, u, DT, P)
+    b = float(Bd[State.R, 3])
+    for weight, lo, hi in ((Z_R[3, 3], 0.4, 1.0), (1.0, 0.0, 0.1)):
+        R = Z_R.copy()
+        R[3, 3] = weight
+        k = float(InnerLoop.design(x, u, DT, P, R=R).K[3, 2])
+        _, zeta = rate_loop_damping(b, k, DT, lag, PRESET_DELAY_PERIODS)
+        assert lo <= zeta <= hi, (weight, zeta)
 
 
 def test_compiled_closed_loop_prediction_equals_the_reference():

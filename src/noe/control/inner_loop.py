@@ -41,6 +41,7 @@ large standing offsets whose shifted tails mislead the next linearisation.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,9 +53,16 @@ Z_STATES = np.array([State.P, State.Q, State.R], dtype=np.int64)
 """States the inner loop feeds back: the body rates."""
 Z_Q = np.diag([10.0, 10.0, 10.0])
 """LQR state weights on [p, q, r] (rad/s)⁻²."""
-Z_R = np.diag([1.0, 100.0, 100.0, 1.0])
+Z_R = np.diag([1.0, 100.0, 100.0, 10.0])
 """LQR control weights on [T_MR, θ_R, θ_P, T_TR]: cyclic expensive, so the loop levels the body
-rather than flying it (the same weights as the stabilised nominal, noe.control.nominal)."""
+rather than flying it (as the stabilised nominal's, noe.control.nominal.BODY_R), and the tail rotor
+10 (the nominal's 1) so the yaw-rate loop survives the actuators it flies through.  The yaw channel
+is r⁺ = r + b T_TR (b = −0.333 rad/s per m/s² over 50 ms): weight 1 gave K_r = −1.91, a loop gain of
+0.64 per step, whose closed loop behind the world presets' actuators (one period of delay, a 0.069 s
+lag) has damping ζ = 0.07 — nearly undamped, and with the tail rotor's rate limit (9.8 m/s² per s) a
+growing yaw oscillation into saturation and a spin.  Weight 10: K_r = −0.85, ζ = 0.43 there
+(:func:`rate_loop_damping`; 4: ζ = 0.26, 20: 0.59); the reliability campaign's divergences 16 → 4
+(docs/campaigns.md)."""
 
 
 @dataclass(frozen=True)
@@ -91,3 +99,37 @@ class InnerLoop:
         E = np.zeros((len(self.z_index), len(State)))
         E[np.arange(len(self.z_index)), self.z_index] = 1.0
         return E
+
+
+def rate_loop_damping(b: float, k: float, dt: float, lag_s: float, delay_steps: int = 1) -> tuple[float, float]:
+    """(largest closed-loop pole modulus, its damping ratio ζ) of one rate channel of the inner loop behind
+    an actuator the model does not have: z⁺ = z + b ū, the command −k z reaching the actuator after
+    ``delay_steps`` control periods of ``dt`` s and a first-order lag of ``lag_s`` s (0: none) whose output
+    ū is averaged over the period (zero-order hold into the lag; exact for the linear lag).
+
+    State [z, the delayed commands (delay_steps), the lag's output]: with a = e^(−dt/τ) the lag's output
+    over a period starting at y with input c is c + (y − c) e^(−t/τ), so y⁺ = a y + (1 − a) c and its mean is
+    f c + (1 − f) y with f = 1 − (τ/dt)(1 − a).  ζ = −Re s / |s| of s = ln(z)/dt (1 for a real positive pole).
+    With no lag and one period of delay the characteristic polynomial is z² − z + b k (|z| = √(b k) when
+    complex)."""
+    d = int(delay_steps)
+    if d < 1:
+        raise ValueError(f"delay_steps must be >= 1, got {delay_steps}")
+    a = math.exp(-dt / lag_s) if lag_s > 0.0 else 0.0
+    f = 1.0 - (lag_s / dt) * (1.0 - a) if lag_s > 0.0 else 1.0
+    n = 1 + d + 1
+    M = np.zeros((n, n))  # [z, c_1 … c_d (c_d the oldest), y]
+    M[0, 0] = 1.0
+    M[0, d] += b * f  # the oldest command acts this period through the lag's mean
+    M[0, n - 1] += b * (1.0 - f)
+    M[1, 0] = -k  # the command of this step enters the delay line
+    for i in range(2, d + 1):
+        M[i, i - 1] = 1.0
+    M[n - 1, d] = 1.0 - a
+    M[n - 1, n - 1] = a
+    ev = np.linalg.eigvals(M)
+    z = complex(ev[np.argmax(np.abs(ev))])
+    if abs(z) == 0.0:
+        return 0.0, 1.0
+    s = complex(np.log(z)) / dt
+    return abs(z), (-s.real / abs(s) if abs(s) > 0.0 else 1.0)
