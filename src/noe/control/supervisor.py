@@ -183,7 +183,12 @@ THRUST_TILT_MIN = 0.5  # the thrust's vertical share assumed at least this (|φ|
 BACKUP_Z = np.array([State.U, State.V, State.P, State.Q, State.R, State.PHI, State.THETA, State.PSI])
 BACKUP_U = np.array([Control.THETA_R, Control.THETA_P, Control.T_TR])
 BACKUP_Q = np.diag([0.05, 0.05, 1.0, 1.0, 1.0, 100.0, 100.0, 20.0])
-BACKUP_R = np.diag([50.0, 50.0, 0.5])
+BACKUP_R = np.diag([50.0, 50.0, 5.0])
+"""Control weights on [θ_R, θ_P, T_TR].  The tail rotor's 5 (0.5 before) for the reason of the inner loop's
+(noe.control.inner_loop.Z_R): the yaw channel behind the tail rotor's inflow lag and rate limit, which the
+design does not model, swung the heading ±100° and more in the campaign's last divergences (flight 626: 40
+kts, light world, a spin in the backup's 3 s).  Screened on the 50 reliability-campaign flights that engage
+the backup (the only ones the law touches): diverged 4 → 0, collisions 14 → 13, reached 12 → 15."""
 
 
 BACKUP_DELAY_STEPS = 1
