@@ -382,8 +382,8 @@ def nees_consistency(flights: list[list[float]], prob: float = 0.95, dof: int = 
 
     * ``tau_window``: :func:`emcee.autocorr.integrated_time` over the flights as independent chains (their
       ACFs averaged, each centred on its own mean; Sokal's window c = 5).  Its window stops at ≈ 5τ and
-      misses a small slow tail — exact for one AR(1) mode, biased low when a slow mode carries a small share
-      of the variance (tests/studies/test_world_study.py);
+      misses a small slow tail — within a few per cent for one AR(1) mode, biased low when a slow mode
+      carries a small share of the variance (tests/studies/test_world_study.py);
     * ``tau_batch`` (batch means, each flight a batch): τ = k · Var(flight means) / Var(samples), the
       definition of τ itself (Var of a mean of k correlated samples = τ σ² / k) for k ≫ τ, every lag inside
       a flight counted; relative standard error ≈ √(2/(R − 1)) for R flights.
