@@ -213,3 +213,25 @@ def test_flying_under_a_wire_is_a_collision(terrain):
 def test_summary_without_obstacles_has_null_obstacle_keys(terrain):
     result = run_closed_loop(terrain, Route((0.0, 0.0), (60.0, 0.0), SPEED), MPCConfig())
     assert result.summary["min_obstacle_clearance_m"] is None and result.summary["obstacles_sensed"] == 0
+
+
+@pytest.mark.parametrize("second_n, expected", [(70.0, -1.0), (140.0, 1.0)])
+def test_a_tree_is_passed_on_the_far_side_when_its_own_side_is_an_unflyable_slalom(terrain, second_n, expected):
+    """Tree A 1 m right of the line at 40 m (passed on the left: e ≤ 1 − 7 = −6 m) and tree B 2 m left of
+    it at ``second_n``.  The vehicle is right of B's centre, but passing B on the right (e ≥ 5 m) asks for
+    an 11 m sideways move between the two bands (R + buffer = 17 m each side of a tree at 10 m/s):
+    at 70 m the bands overlap (the two bounds exclude each other at the same steps), so B is passed on the
+    left too; at 140 m the 66 m between the bands is 6.6 s, where ¼·a_lat·T² = 62 m ≥ 11 m: flyable, and B
+    is passed on the vehicle's own side."""
+    g = guidance(terrain, [Cylinder(40.0, 1.0, 2.0, 15.0, name="A"), Cylinder(second_n, -2.0, 2.0, 15.0, name="B")],
+                 bounds_reference="straight")
+    g.sense((0.0, 0.0, 106.0), 0.0)
+    g.shape((0.0, 0.0), reference(terrain), DT)  # both sensed here: the sides are fixed now
+    assert g.info.sides == {"A": -1.0, "B": expected}
+    at = (second_n - 30.0, 10.0 * expected)  # later, on the chosen side, with B's band inside the rows' 5 s
+    ref, rows = g.shape(at, reference(terrain, position=at), DT)
+    b_window = np.abs(ref.n[rows.step] - second_n) <= 7.0 + 10.0
+    b_rows = b_window & (np.abs(ref.n[rows.step] - 40.0) > 7.0 + 10.0)  # B's rows alone
+    assert np.any(b_rows)
+    assert np.allclose(rows.coeffs[b_rows, 1], expected)  # side·e ≥ side·bound
+    assert np.allclose(expected * rows.lower[b_rows], -2.0 + expected * 7.0)

@@ -57,6 +57,19 @@ Go-around (cylinders), the lateral method is a setting:
     that the tilt backtracking cut to 1/16 steps, and the vehicle sank into the
     slope.  The reach stays outside the receding bound (2 + ½·a·t² > 2·t for
     every t at a = 5.66 m/s²).
+    Side: the vehicle's own side of the centre, unless that asks for a
+    slalom the vehicle cannot fly against an obstacle whose side is already
+    fixed (newly sensed obstacles are fixed nearest first).  A side's demand
+    is ρ = Δc / (¼·a_lat·T²) — the sideways move Δc between two bounds on
+    opposite sides (or from the vehicle to the bound) over the time T
+    between their windows at V, against the bang-bang move at a_lat
+    (``lateral_accel_mps2``); overlapping windows whose bounds exclude each
+    other are ρ = ∞.  With ρ > 1 on its own side and less on the other the
+    obstacle is passed on the other side.  The rule it replaces (own side
+    always) sent on-path campaign flight 480 (calm, 37 kts) left of a tree
+    on its line and then, 57 m on, right of a tree 6 m left of its line: a
+    10 m sideways step in 3 m of along-track gap, flown at ±59° of bank into
+    the second tree.
     ``"waypoint"`` (§6.3): an intermediate waypoint W1 = o ± R·ĉ orthogonal
     to the path at the safe radius; the constraint is the line through the
     vehicle's current position and W1, excluding the obstacle's side (the
@@ -258,13 +271,54 @@ class ObstacleAvoidance:
 
     def _obstacle_frame(self, ob: Cylinder, p: np.ndarray):
         """(u, r, side) of a cylinder, fixed when first used: the route frame then (current position →
-        goal) and the side of the vehicle relative to the obstacle's centre (+1: right of it)."""
+        goal) and the side to pass it on (+1: right of its centre; :meth:`_choose_side`)."""
         key = id(ob)
         if key not in self._side:
             u, r = self._frame(p)
-            side = 1.0 if float(r @ p) >= float(r @ np.array([ob.n, ob.e])) else -1.0
-            self._side[key] = (u, r, side)
+            self._side[key] = (u, r, self._choose_side(ob, p, u, r))
         return self._side[key]
+
+    def _side_demand(self, ob: Cylinder, side: float, p: np.ndarray, u: np.ndarray, r: np.ndarray) -> float:
+        """The largest lateral-acceleration demand ρ of passing ``ob`` on ``side`` (module docstring,
+        "Side"): ρ = Δc / (¼·a_lat·T²) over the move from the vehicle to the bound and over each
+        transition between this bound and an already-fixed one on the other side; ρ > 1: not flyable
+        (∞ where two windows overlap with bounds that exclude each other)."""
+        cfg = self.cfg
+        buffer = max(10.0, self.speed * cfg.lateral_buffer_s)
+        capacity = 0.25 * cfg.lateral_accel_mps2 / (self.speed * self.speed)  # Δc ≤ capacity · (along gap)²
+        R = ob.radius_m + cfg.lateral_margin_m
+        a_o, c_o = float(u @ [ob.n, ob.e]), float(r @ [ob.n, ob.e])
+        bound = c_o + side * R  # side·c ≥ side·bound
+
+        def demand(move_m: float, gap_m: float) -> float:
+            if move_m <= 0.0:
+                return 0.0
+            return math.inf if gap_m <= 0.0 else move_m / (capacity * gap_m * gap_m)
+
+        a_v, c_v = float(u @ p), float(r @ p)
+        worst = demand(side * (bound - c_v), a_o - R - buffer - a_v)
+        for other in self.known:
+            fixed = self._side.get(id(other))
+            if fixed is None or not isinstance(other, Cylinder) or fixed[2] == side:
+                continue  # same side: one bound holds both, no transition
+            R_i = other.radius_m + cfg.lateral_margin_m
+            a_i, c_i = float(u @ [other.n, other.e]), float(r @ [other.n, other.e])
+            if a_i + R_i + buffer < a_v:
+                continue  # passed
+            bound_i = c_i + fixed[2] * R_i
+            gap = abs(a_o - a_i) - (R + buffer) - (R_i + buffer)
+            worst = max(worst, demand(side * (bound - bound_i), gap))
+        return worst
+
+    def _choose_side(self, ob: Cylinder, p: np.ndarray, u: np.ndarray, r: np.ndarray) -> float:
+        """The vehicle's own side of ``ob``'s centre, unless that side asks for an unflyable slalom
+        (:meth:`_side_demand` > 1) against an obstacle whose side is already fixed and the other side
+        asks for less."""
+        own = 1.0 if float(r @ p) >= float(r @ [ob.n, ob.e]) else -1.0
+        own_demand = self._side_demand(ob, own, p, u, r)
+        if own_demand > 1.0 and self._side_demand(ob, -own, p, u, r) < own_demand:
+            return -own
+        return own
 
     def _lateral(self, p, ref, n_steps):
         """(reference, step, coeffs, lower, upper) for the known cylinders."""
@@ -273,7 +327,11 @@ class ObstacleAvoidance:
         k = np.arange(1, n_steps + 1)
         line_rows, bound_rows, shifts, shift_dirs = [], [], [], []
         diverts = []  # every approaching obstacle whose W2 the reference must pass
-        for ob in (o for o in self.known if isinstance(o, Cylinder)):
+        cylinders = [o for o in self.known if isinstance(o, Cylinder)]
+        u_now, _ = self._frame(p)
+        for ob in sorted((o for o in cylinders if id(o) not in self._side), key=lambda o: float(u_now @ [o.n, o.e])):
+            self._obstacle_frame(ob, p)  # sides of the newly sensed fixed nearest first (each sees the nearer ones)
+        for ob in cylinders:
             u, r, side = self._obstacle_frame(ob, p)
             a_v, c_v = float(u @ p), float(r @ p)
             a_k = ref.n[1:] * u[0] + ref.e[1:] * u[1]
