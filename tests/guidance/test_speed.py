@@ -159,3 +159,48 @@ def test_a_slow_start_under_a_fast_nominal_speed_is_flown_as_a_restore():
     assert np.max(np.abs(-r.x[first, State.D] - 6.0)) < 0.1
     ground_speed = np.hypot(*np.diff(r.x[:, 9:11], axis=0).T) / np.diff(r.t)
     assert ground_speed[int(8.0 / 0.05)] == pytest.approx(5.0 + 1.0 * 8.0, abs=2.0)
+
+
+def _time_to_cover(distance_m, v0, cap, decel, accel, dt=1e-4):
+    """Time (s) a point starting at v0 that slows at ``decel`` (or speeds up at ``accel``) to ``cap`` and holds it
+    takes to cover ``distance_m``: explicit time stepping, independent of the closed form under test."""
+    t, s, v = 0.0, 0.0, v0
+    while s < distance_m:
+        a = -decel if v > cap else (accel if v < cap else 0.0)
+        v_next = max(v + a * dt, cap) if a < 0 else (min(v + a * dt, cap) if a > 0 else v)
+        s += 0.5 * (v + v_next) * dt
+        v, t = v_next, t + dt
+    return t
+
+
+@pytest.mark.parametrize("not_before_s, expected_cap", [(8.5, None), (5.0, math.inf), (10.0, 3.0)])
+def test_arrival_cap_is_the_speed_that_takes_the_time(not_before_s, expected_cap):
+    """From 20 m/s, 120 m ahead, decel 1.5 m/s²: at the nominal speed it takes 6 s (5 s: no cap).  8.5 s needs a
+    cap c with (20 − c)/1.5 + (120 − (400 − c²)/3)/c = 8.5 (c ≈ 11 m/s); the motion integrated step by step
+    under c takes 8.5 s.  10 s is beyond any cap: slowing at 1.5 m/s² over all 120 m takes 9.12 s at best, so
+    the cap is the speed floor (3 m/s)."""
+    terrain = Flat(0.0, bounds=BOUNDS)
+    sp = SpeedAdaptation(terrain, 20.0, SpeedLimits(decel_mps2=1.5, accel_mps2=1.0, min_speed_mps=3.0))
+    cap = sp.arrival_cap_mps(120.0, not_before_s)
+    if expected_cap is not None:
+        assert cap == expected_cap
+        return
+    assert 10.0 < cap < 12.0
+    assert _time_to_cover(120.0, 20.0, cap, 1.5, 1.0) == pytest.approx(not_before_s, abs=1e-3)
+
+
+def test_a_sample_not_to_be_reached_sooner_is_reached_no_sooner():
+    """A wire zone at sample 120 (120 m at 20 m/s, 0.05 s samples) not to be reached before 8.5 s: the profile
+    there arrives no sooner (its own trapezoidal arrival times, within their second-order error); with 5 s the
+    profile is the nominal one, bit for bit."""
+    from noe.guidance.speed import _arrival_times
+
+    terrain = Flat(0.0, bounds=BOUNDS)
+    sp = SpeedAdaptation(terrain, 20.0)
+    h = horizon(terrain, 20.0)
+    s, v = sp.profile(h, h.h, [(120, 5.0)])
+    assert np.all(v == 20.0)
+    s, v = sp.profile(h, h.h, [(120, 8.5)])
+    assert _arrival_times(s, v)[120] >= 8.5 * (1 - 1e-3)
+    assert np.all(np.diff(v[:121]) <= 1e-12)  # only slowing on the way there, at ≤ decel_mps2
+    assert sp.adapt(h, h, 0.05, 0.5, not_before=[(120, 8.5)]) is not None

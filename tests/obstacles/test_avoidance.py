@@ -235,3 +235,17 @@ def test_a_tree_is_passed_on_the_far_side_when_its_own_side_is_an_unflyable_slal
     assert np.any(b_rows)
     assert np.allclose(rows.coeffs[b_rows, 1], expected)  # side·e ≥ side·bound
     assert np.allclose(expected * rows.lower[b_rows], -2.0 + expected * 7.0)
+
+
+def test_a_wire_sensed_inside_its_lead_gives_the_time_its_reference_needs_to_climb(terrain):
+    """A 30 m wire 100 m ahead at 10 m/s (its derived lead is 0.5·… + 28/0.2 > 100 m): the zone's first sample and
+    the time T with ½·a·(T − τ)² + ẇ₀·(T − τ) + 2 m = target − h (a = 1.5 m/s², τ = ``response_s`` = 1 s, the reach
+    of the raised reference), target = 100 + 30 + 5 + 2 m over a vehicle at 106 m climbing 1 m/s."""
+    g = guidance(terrain, [Wire(((100.0, -100.0), (100.0, 100.0)), (30.0, 30.0))])
+    g.sense((0.0, 0.0, 106.0), 0.0)
+    ref = reference(terrain)
+    g.shape((0.0, 0.0), ref, DT, altitude_m=106.0, climb_mps=1.0)
+    [(first, arrival)] = g.info.not_before
+    assert first == int(np.argmax(np.abs(ref.n - 100.0) <= 10.0))  # the wire zone: 10 m either side in plan
+    t = arrival - 1.0
+    assert 0.5 * 1.5 * t * t + 1.0 * t + 2.0 == pytest.approx(137.0 - 106.0)

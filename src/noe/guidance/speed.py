@@ -54,6 +54,15 @@ make it reachable.  d is the arc length along the reference path to its first sa
 not yet seen (:meth:`SightLimit.seen_distance_m`; the path's whole length when all of it is seen).
 Without ``sight`` nothing changes.  Stopping (v ≤ √(2 a d)) is not the criterion: the vehicle is
 not asked to hover, it climbs away.
+
+**Arrival** (``not_before``: (sample, T) pairs; the obstacle guidance's wire zones, whose raised
+reference needs T to climb to its target, noe.obstacles.avoidance "Arrival (wires)").  The samples
+up to each such sample are capped at the largest speed c with which a profile from the speed
+commanded now — slowing at ``decel_mps2`` (or speeding up at ``accel_mps2``) to c, then holding c —
+takes at least T to get there (:meth:`SpeedAdaptation.arrival_cap_mps`, a bisection on that closed
+form); the passes above then make the capped profile reachable, which only arrives later.  When the
+nominal speed already takes T, nothing changes; when even ``min_speed_mps`` arrives too soon the cap
+is that floor.
 """
 
 from __future__ import annotations
@@ -197,8 +206,35 @@ class SpeedAdaptation:
         self.sight_limited_updates = 0  # updates whose profile the sight cap lowered
         self.enveloped_updates = 0  # updates whose altitude reference the sight envelope raised
 
-    def profile(self, path: ReferenceHorizon, shaped_h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(s, v): arc length along the path's samples (m) and the speed profile there (m/s)."""
+    def arrival_cap_mps(self, distance_m: float, not_before_s: float) -> float:
+        """The largest speed cap c (m/s) under which a profile from the speed commanded now, changing speed
+        toward c at ``decel_mps2`` / ``accel_mps2`` and then holding it, covers ``distance_m`` (m) in no less
+        than ``not_before_s`` (s); inf when the nominal speed already does, ``min_speed_mps`` when no cap
+        does (module docstring, "Arrival")."""
+        lim, v0 = self.limits, self.commanded
+
+        def duration(c: float) -> float:
+            a = lim.decel_mps2 if c < v0 else lim.accel_mps2
+            change_m = abs(v0 * v0 - c * c) / (2.0 * a)
+            if distance_m <= change_m:  # still changing speed when the distance is covered
+                v_end = math.sqrt(max(v0 * v0 + math.copysign(2.0 * a * distance_m, c - v0), 0.0))
+                return abs(v_end - v0) / a
+            return abs(c - v0) / a + (distance_m - change_m) / c
+
+        if duration(self.nominal) >= not_before_s:
+            return math.inf
+        lo, hi = lim.min_speed_mps, self.nominal  # duration falls as c rises
+        if duration(lo) <= not_before_s:
+            return lo
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if duration(mid) >= not_before_s else (lo, mid)
+        return lo
+
+    def profile(self, path: ReferenceHorizon, shaped_h: np.ndarray,
+                not_before: tuple = ()) -> tuple[np.ndarray, np.ndarray]:
+        """(s, v): arc length along the path's samples (m) and the speed profile there (m/s); ``not_before``:
+        (sample index, s) pairs, samples not to be reached sooner (module docstring, "Arrival")."""
         lim = self.limits
         s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(path.n), np.diff(path.e)))])
         ds = np.diff(s)
@@ -214,6 +250,9 @@ class SpeedAdaptation:
             if cap < self.nominal:
                 self.sight_limited_updates += 1
                 v = np.minimum(v, cap)
+        for index, not_before_s in not_before:
+            if 0 < index < len(s):
+                v[: index + 1] = np.minimum(v[: index + 1], self.arrival_cap_mps(float(s[index]), not_before_s))
         v = np.maximum(v, lim.min_speed_mps)
         if self.commanded >= self.nominal and np.all(v >= self.nominal):
             return s, v  # nothing binds: the nominal speed throughout (the passes below would give the same)
@@ -233,16 +272,18 @@ class SpeedAdaptation:
         return np.sqrt(v0 * v0 + 2.0 * self.limits.accel_mps2 * s)
 
     def adapt(self, path: ReferenceHorizon, shaped: ReferenceHorizon, dt: float,
-              update_period_s: float, vehicle_mps: float | None = None) -> ReferenceHorizon | None:
+              update_period_s: float, vehicle_mps: float | None = None,
+              not_before: tuple = ()) -> ReferenceHorizon | None:
         """The path re-timed to the speed profile, or None when the nominal timing stands.
 
         ``path``: the reference as drawn (nominal speed); ``shaped``: the same after obstacle shaping
         (its altitudes give the climbs); ``dt``: sample
         period (s); ``update_period_s``: time until the next update (advances the commanded speed);
         ``vehicle_mps``: the vehicle's ground speed along the path now (:func:`along_path_speed`; None:
-        the profile is not capped by it).
+        the profile is not capped by it); ``not_before``: (sample index of ``path``, s) pairs, samples not to be
+        reached sooner (the obstacle guidance's wire zones, :attr:`AvoidanceInfo.not_before`).
         """
-        s, commanded = self.profile(path, shaped.h)
+        s, commanded = self.profile(path, shaped.h, not_before)
         v = commanded if vehicle_mps is None else np.minimum(commanded, self.reachable_mps(s, vehicle_mps))
         if np.all(v >= self.nominal) and self.commanded >= self.nominal:
             if self.sight is None:

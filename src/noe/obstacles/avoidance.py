@@ -84,6 +84,21 @@ Go-around (cylinders), the lateral method is a setting:
     raised-cosine taper over V·Δc/ẇ before and after W2 (as the shifted
     bounds reference).
 
+Arrival (wires)
+    The reach caps the raised reference, so a wire sensed inside its lead
+    shows the speed adaptation a parabola it can follow, not the wall: on
+    flight 688 of the on-path campaign (31 kts, a wire 36 m above a steep
+    slope, sensed 6.75 s ahead, 59 m to climb) the reference at the wire
+    stayed below the floor, the floor rows went infeasible and the vehicle
+    flew 38 m under the wire.  So each wire ahead also gives a time not to
+    reach its zone before: T = T* + ``response_s``, T* where the reach meets
+    the zone's target (the largest over the zone's samples), ½·a_up·T*² +
+    ẇ₀⁺·T* + ``ref_above_floor_m`` = target − h (:meth:`wire_arrival_s`);
+    ``AvoidanceInfo.not_before`` carries (first zone sample, T) to
+    :meth:`noe.guidance.speed.SpeedAdaptation.adapt`, which slows the
+    profile just enough (its "Arrival" paragraph).  A wire sensed beyond its
+    lead is reached later than T at the nominal speed: nothing changes.
+
 Constraint horizon
     Obstacle rows are set only at steps k·dt ≤ ``constraint_horizon_s``
     (5 s of the 10 s horizon).  The Laguerre basis (pole 0.97) has little
@@ -225,6 +240,7 @@ class AvoidanceInfo:
     lead_m: float = 0.0
     diverted: bool = False
     sides: dict = field(default_factory=dict)
+    not_before: list = field(default_factory=list)  # (sample index, s): wire zones not to be reached sooner
 
 
 class ObstacleAvoidance:
@@ -453,6 +469,10 @@ class ObstacleAvoidance:
             lead_used = max(lead_used, lead)
             zone = d <= cfg.wire_zone_m
             floor[zone] = np.maximum(floor[zone], f[zone])
+            if altitude_m is not None and np.any(zone[1:]):
+                first = 1 + int(np.argmax(zone[1:]))
+                self.info.not_before.append(
+                    (first, self.wire_arrival_s(float(np.max(target[zone])) - altitude_m, climb_mps)))
             if cfg.ref_shape == "step":
                 raise_ = d <= cfg.wire_zone_m + lead
                 h_new[raise_] = np.maximum(h_new[raise_], target[raise_])
@@ -476,6 +496,18 @@ class ObstacleAvoidance:
 
             ref = replace(ref, h=h_new)
         return ref, rows
+
+    def wire_arrival_s(self, climb_m: float, climb_mps: float) -> float:
+        """The earliest time (s from now) the vehicle may reach a wire's zone when its reference must climb
+        ``climb_m`` (m, zone target − the vehicle's height) from a climb rate ``climb_mps`` (m/s, up): the raised
+        reference's reach ``ref_above_floor_m`` + ẇ₀⁺·T + ½·a_up·T² (module docstring) meets the target at
+        T*, and the closed loop follows it ``response_s`` later (module docstring, "Arrival")."""
+        cfg = self.cfg
+        rise = climb_m - cfg.ref_above_floor_m
+        if rise <= 0.0:
+            return 0.0
+        w0, a = max(climb_mps, 0.0), cfg.climb_accel_mps2
+        return (math.sqrt(w0 * w0 + 2.0 * a * rise) - w0) / a + cfg.response_s
 
     @staticmethod
     def _nearest_plan_point(w: Wire, n: float, e: float) -> np.ndarray:
