@@ -17,7 +17,9 @@ from noe.control import (
 )
 from noe.control.interface import OpenLoopCommands
 from noe.control.supervisor import (
+    A_VERTICAL_MAX,
     BACKUP_AGL_M,
+    BACKUP_CLIMB_MAX_MPS,
     BACKUP_CLIMB_MPS,
     BACKUP_MIN_S,
     K_VSPEED,
@@ -158,6 +160,48 @@ def test_backup_climbs_above_the_terrain_ahead():
     _t, X, _, law = fly_backup(x, 20.0, law=law, terrain=ramp)
     clearance = -X[:, State.D] - ramp.elevation(X[:, State.N], X[:, State.E])
     assert clearance.min() > 3.0 and clearance[-1] > BACKUP_AGL_M - 1.0
+
+
+def climb_onset_loss_m(deficit_mps: float) -> float:
+    """AGL lost (m) while the vertical loop removes a climb-rate deficit Δw (m/s) toward a constant command:
+    ∫ err dt with ė = −clip(K_VS·e, A_MAX) — at A_MAX until K_VS·e = A_MAX, then exponential with τ = 1/K_VS."""
+    knee = A_VERTICAL_MAX / K_VSPEED
+    if deficit_mps <= knee:
+        return deficit_mps / K_VSPEED
+    t1 = (deficit_mps - knee) / A_VERTICAL_MAX
+    return 0.5 * (deficit_mps + knee) * t1 + knee / K_VSPEED
+
+
+@pytest.mark.parametrize("slope", [0.1, 0.3, 0.6])
+def test_backup_out_climbs_a_slope_rising_under_its_track(slope):
+    """Engaged 6 m over a plane rising at ``slope`` along the track at 20 m/s: the terrain rises at 20·slope m/s
+    under it, so the climb rate that keeps BACKUP_CLEAR_M (6 m) over every point ahead is exactly that —
+    (T0 + slope·s + 6 − (T0 + 6)) / (s / 20) — raised from BACKUP_CLIMB_MPS (3 m/s) when steeper, capped at
+    BACKUP_CLIMB_MAX_MPS.  Flown on the model plant from level flight, the AGL it loses is at most what the
+    vertical loop's onset costs toward that constant rate (:func:`climb_onset_loss_m`; the retargets raise the
+    rate as the clearance shrinks, which only helps), and the fixed 3 m/s law it replaces flies into the 0.3
+    slope.  The 0.6 slope (12 m/s) outruns the cap: no better than collide later than the fixed law."""
+    ramp = Ramp(math.atan(slope), uphill_heading_rad=0.0)
+    x = bad_state("level", speed=20.0)
+    x[State.D] = -6.0
+    law = ClimbAwayLaw(PARAMS, DT, ramp)
+    law.engage(x)
+    speed = math.hypot(*velocity_ned(x)[:2])
+    rise = slope * speed
+    assert law.climb_now == pytest.approx(min(max(rise, BACKUP_CLIMB_MPS), BACKUP_CLIMB_MAX_MPS))
+    _t, X, _, _ = fly_backup(x, 6.0, law=law, terrain=ramp)
+    clearance = -X[:, State.D] - ramp.elevation(X[:, State.N], X[:, State.E])
+    fixed = ClimbAwayLaw(PARAMS, DT, ramp)
+    fixed.climb_rate_for = lambda *_a, **_k: BACKUP_CLIMB_MPS  # the law before: a fixed 3 m/s
+    _t, X_old, _, _ = fly_backup(x, 6.0, law=fixed, terrain=ramp)
+    old = -X_old[:, State.D] - ramp.elevation(X_old[:, State.N], X_old[:, State.E])
+    if rise <= BACKUP_CLIMB_MAX_MPS:
+        assert clearance.min() >= 6.0 - climb_onset_loss_m(rise) - 0.05  # 0.05 m: one step's sampling
+    else:
+        assert np.argmax(clearance < 0.0) > np.argmax(old < 0.0)
+    assert clearance.min() >= old.min() - 1e-9
+    if slope == 0.3:
+        assert old.min() < 0.0 < clearance.min()
 
 
 # ------------------------------------------------------------------ QP health

@@ -163,7 +163,15 @@ vehicle from the states of the tests (≤ 2.5 s measured) and to start the climb
 BACKUP_AGL_M = 20.0
 """Height (m) above the highest terrain under and ahead of the vehicle that the backup climbs to."""
 BACKUP_CLIMB_MPS = 3.0
-"""Climb rate (m/s) of the backup."""
+"""Climb rate (m/s) of the backup over terrain that does not rise faster (:data:`BACKUP_CLEAR_M`)."""
+BACKUP_CLEAR_M = 6.0
+"""Clearance (m) above the terrain along the track ahead that the backup's climb rate keeps: the rate is raised
+above :data:`BACKUP_CLIMB_MPS` to max over the look-ahead of (T(s) + this − h) / (s / V), the climb that is
+this high over each point of the track when the vehicle gets there at its ground speed V.  At 3 m/s the law
+climbed slower than a slope rose under it: on-path campaign flight 181 (38 kts, moderate world) engaged it
+5 m above a slope rising 4 m/s under the track and flew into it 3.2 s later."""
+BACKUP_CLIMB_MAX_MPS = 10.0
+"""…but at most this (m/s): the climb rate the speed adaptation asks of the loop (SpeedLimits.climb_mps)."""
 BACKUP_LOOKAHEAD_S = 10.0
 """Terrain "ahead" is the track the vehicle covers in this time (s) at its ground speed."""
 BACKUP_LOOKAHEAD_MIN_M = 50.0
@@ -228,7 +236,8 @@ def _backup_gain(speed_mps: float, dt: float, params: HelicopterParams, delay_st
 
 
 class ClimbAwayLaw:
-    """The backup mode: wings level, heading and speed held, climb at a fixed rate to a safe height.
+    """The backup mode: wings level, heading and speed held, climb to a safe height at a rate that keeps above
+    the terrain ahead.
 
     ``engage(x)`` captures the heading ψ_hold and the forward ground speed V (clipped to
     [0, BACKUP_MAX_SPEED_MPS]) and designs the discrete LQR of the body subsystem
@@ -239,14 +248,16 @@ class ClimbAwayLaw:
 
         [θ_R, θ_P, T_TR] = u_trim − K [z − z_trim; δu in flight]   (ψ error wrapped)
         T_MR = (g + a_cmd + k_D‖V‖ḣ) / c,   a_cmd = clip(K_VS (ḣ_cmd − ḣ), ±A_MAX)
-        ḣ_cmd = clip(K_H (h_hold − h), ±climb)
+        ḣ_cmd = clip(K_H (h_hold − h), −climb, climb_now)
 
     with c the vertical share of the thrust direction at the present attitude and cyclic
     (≥ THRUST_TILT_MIN), all clipped to the control limits.  ``retarget(x, ref)`` (every
     update) raises h_hold — never lowers it — to ``agl_m`` above the highest terrain under
     the vehicle and along its track and heading over the look-ahead, and to the highest
     altitude of the reference over the same time (the reference carries the obstacles' floors).
-    h_hold starts at the altitude of engagement.  Without terrain the law levels off and holds
+    h_hold starts at the altitude of engagement.  ``retarget`` also sets climb_now (:meth:`climb_rate_for`):
+    ``climb`` (:data:`BACKUP_CLIMB_MPS`), raised to stay :data:`BACKUP_CLEAR_M` over the track ahead at the
+    ground speed, at most :data:`BACKUP_CLIMB_MAX_MPS`.  Without terrain the law levels off and holds
     that altitude (plus the reference's)."""
 
     def __init__(self, params: HelicopterParams, dt: float, terrain=None, *, climb_mps: float = BACKUP_CLIMB_MPS,
@@ -256,6 +267,7 @@ class ClimbAwayLaw:
         self.u_min, self.u_max = params.u_min, params.u_max
         self.engaged = False
         self.h_hold = math.nan
+        self.climb_now = self.climb_mps  # the climb rate set by retarget (m/s)
         self.psi_hold = math.nan
         self.speed_mps = math.nan
 
@@ -273,24 +285,34 @@ class ClimbAwayLaw:
         self.engaged = True
         self.retarget(x, ref)
 
-    def safe_altitude(self, x: np.ndarray, ref=None) -> float:
+    def _terrain_ahead(self, x: np.ndarray):
+        """(s, T, V): distances (m) along the track and heading over the look-ahead, the terrain there (m MSL;
+        on the map only) and the ground speed (m/s); None without terrain or with none of it on the map."""
+        if self.terrain is None:
+            return None
+        n, e = float(x[State.N]), float(x[State.E])
+        v_ned = velocity_ned(x)
+        ground_speed = float(math.hypot(v_ned[0], v_ned[1]))
+        reach = max(BACKUP_LOOKAHEAD_MIN_M, ground_speed * self.lookahead_s)
+        s = np.linspace(0.0, reach, math.ceil(reach / 10.0) + 1)
+        dirs = [(math.cos(x[State.PSI]), math.sin(x[State.PSI]))]
+        if ground_speed > 0.5:
+            dirs.append((v_ned[0] / ground_speed, v_ned[1] / ground_speed))
+        pn = np.concatenate([n + s * c for c, _ in dirs])
+        pe = np.concatenate([e + s * d for _, d in dirs])
+        inside = np.asarray(self.terrain.contains(pn, pe), dtype=bool)
+        if not np.any(inside):
+            return None
+        return np.tile(s, len(dirs))[inside], np.asarray(self.terrain.elevation(pn[inside], pe[inside])), ground_speed
+
+    def safe_altitude(self, x: np.ndarray, ref=None, ahead=None) -> float:
         """Altitude (m MSL) the law climbs to from x: agl_m above the terrain under and ahead, and
-        at least the reference's highest altitude over the look-ahead (NaN without either)."""
+        at least the reference's highest altitude over the look-ahead (NaN without either); ``ahead``:
+        :meth:`_terrain_ahead` of x if already computed."""
         out = -math.inf
-        if self.terrain is not None:
-            n, e = float(x[State.N]), float(x[State.E])
-            v_ned = velocity_ned(x)
-            ground_speed = float(math.hypot(v_ned[0], v_ned[1]))
-            reach = max(BACKUP_LOOKAHEAD_MIN_M, ground_speed * self.lookahead_s)
-            s = np.linspace(0.0, reach, math.ceil(reach / 10.0) + 1)
-            dirs = [(math.cos(x[State.PSI]), math.sin(x[State.PSI]))]
-            if ground_speed > 0.5:
-                dirs.append((v_ned[0] / ground_speed, v_ned[1] / ground_speed))
-            pn = np.concatenate([n + s * c for c, _ in dirs])
-            pe = np.concatenate([e + s * d for _, d in dirs])
-            inside = np.asarray(self.terrain.contains(pn, pe), dtype=bool)
-            if np.any(inside):
-                out = float(np.max(self.terrain.elevation(pn[inside], pe[inside]))) + self.agl_m
+        ahead = self._terrain_ahead(x) if ahead is None else ahead
+        if ahead is not None:
+            out = float(np.max(ahead[1])) + self.agl_m
         if ref is not None:
             k = min(len(ref.terrain), round(self.lookahead_s / self.dt) + 1)
             h_ref = ref.outputs()[:k, 2]  # Output.H
@@ -298,11 +320,27 @@ class ClimbAwayLaw:
                 out = max(out, float(np.max(h_ref)))
         return out if math.isfinite(out) else math.nan
 
+    def climb_rate_for(self, x: np.ndarray, ahead=None) -> float:
+        """Climb rate (m/s) from x: :data:`BACKUP_CLIMB_MPS`, raised to keep :data:`BACKUP_CLEAR_M` over the
+        track ahead at the ground speed (max over s > 0 of (T(s) + clear − h) / (s / V)), at most
+        :data:`BACKUP_CLIMB_MAX_MPS`."""
+        ahead = self._terrain_ahead(x) if ahead is None else ahead
+        if ahead is None:
+            return self.climb_mps
+        s, ground, speed = ahead
+        far = s > 0.0
+        if speed <= 0.5 or not np.any(far):
+            return self.climb_mps
+        needed = float(np.max((ground[far] + BACKUP_CLEAR_M + float(x[State.D])) * speed / s[far]))
+        return min(max(needed, self.climb_mps), max(BACKUP_CLIMB_MAX_MPS, self.climb_mps))
+
     def retarget(self, x: np.ndarray, ref=None) -> None:
-        """Raise the held altitude to the safe altitude from x (never lower it)."""
-        target = self.safe_altitude(x, ref)
+        """Raise the held altitude to the safe altitude from x (never lower it); set the climb rate for x."""
+        ahead = self._terrain_ahead(x)
+        target = self.safe_altitude(x, ref, ahead)
         if math.isfinite(target):
             self.h_hold = max(self.h_hold, target)
+        self.climb_now = self.climb_rate_for(x, ahead)
 
     def control(self, x: np.ndarray, advance: bool = True) -> np.ndarray:
         """The backup's control (4,) at measured state x; ``advance``: it is the one flown this period (the
@@ -320,7 +358,7 @@ class ClimbAwayLaw:
         # vertical channel
         v_ned = velocity_ned(x)
         h_dot = -float(v_ned[2])
-        h_dot_cmd = min(max(K_HEIGHT * (self.h_hold + x[State.D]), -self.climb_mps), self.climb_mps)
+        h_dot_cmd = min(max(K_HEIGHT * (self.h_hold + x[State.D]), -self.climb_mps), self.climb_now)
         a_cmd = min(max(K_VSPEED * (h_dot_cmd - h_dot), -A_VERTICAL_MAX), A_VERTICAL_MAX)
         up = _thrust_up_share(x, u)
         drag_up = -p.k_D * float(np.linalg.norm(v_ned)) * h_dot
