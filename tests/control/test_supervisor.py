@@ -180,7 +180,8 @@ def test_backup_out_climbs_a_slope_rising_under_its_track(slope):
     BACKUP_CLIMB_MAX_MPS.  Flown on the model plant from level flight, the AGL it loses is at most what the
     vertical loop's onset costs toward that constant rate (:func:`climb_onset_loss_m`; the retargets raise the
     rate as the clearance shrinks, which only helps), and the fixed 3 m/s law it replaces flies into the 0.3
-    slope.  The 0.6 slope (12 m/s) outruns the cap: no better than collide later than the fixed law."""
+    slope.  The 0.6 slope (12 m/s) outruns the cap: it is higher where the fixed law hits the slope, and 7 m/s
+    faster once both have finished their onsets."""
     ramp = Ramp(math.atan(slope), uphill_heading_rad=0.0)
     x = bad_state("level", speed=20.0)
     x[State.D] = -6.0
@@ -198,7 +199,12 @@ def test_backup_out_climbs_a_slope_rising_under_its_track(slope):
     if rise <= BACKUP_CLIMB_MAX_MPS:
         assert clearance.min() >= 6.0 - climb_onset_loss_m(rise) - 0.05  # 0.05 m: one step's sampling
     else:
-        assert np.argmax(clearance < 0.0) > np.argmax(old < 0.0)
+        assert old.min() < 0.0
+        hit = int(np.argmax(old < 0.0))
+        assert clearance[hit] > old[hit]  # higher where the fixed law hits (both still in their 0.5 g onsets)
+        # it never climbs slower (a higher command through the same loop), and from 3.5 s on both are within
+        # 0.2 m/s of their rates (10 − 3.27 m/s at 0.5 g takes 1.37 s, then 3.27·e^(−(3.5 − 1.37)·1.5) = 0.13 m/s)
+        assert clearance[-1] - old[-1] > (10.0 - BACKUP_CLIMB_MPS - 0.2) * (6.0 - 3.5)
     assert clearance.min() >= old.min() - 1e-9
     if slope == 0.3:
         assert old.min() < 0.0 < clearance.min()

@@ -235,6 +235,10 @@ def _backup_gain(speed_mps: float, dt: float, params: HelicopterParams, delay_st
     return K, np.asarray(x_t, float)[BACKUP_Z], np.asarray(u_t, float)
 
 
+_UNSET = object()
+"""ClimbAwayLaw's "not computed yet" for a terrain look-ahead (None is "no terrain ahead")."""
+
+
 class ClimbAwayLaw:
     """The backup mode: wings level, heading and speed held, climb to a safe height at a rate that keeps above
     the terrain ahead.
@@ -305,12 +309,12 @@ class ClimbAwayLaw:
             return None
         return np.tile(s, len(dirs))[inside], np.asarray(self.terrain.elevation(pn[inside], pe[inside])), ground_speed
 
-    def safe_altitude(self, x: np.ndarray, ref=None, ahead=None) -> float:
+    def safe_altitude(self, x: np.ndarray, ref=None, ahead=_UNSET) -> float:
         """Altitude (m MSL) the law climbs to from x: agl_m above the terrain under and ahead, and
         at least the reference's highest altitude over the look-ahead (NaN without either); ``ahead``:
         :meth:`_terrain_ahead` of x if already computed."""
         out = -math.inf
-        ahead = self._terrain_ahead(x) if ahead is None else ahead
+        ahead = self._terrain_ahead(x) if ahead is _UNSET else ahead
         if ahead is not None:
             out = float(np.max(ahead[1])) + self.agl_m
         if ref is not None:
@@ -320,11 +324,11 @@ class ClimbAwayLaw:
                 out = max(out, float(np.max(h_ref)))
         return out if math.isfinite(out) else math.nan
 
-    def climb_rate_for(self, x: np.ndarray, ahead=None) -> float:
+    def climb_rate_for(self, x: np.ndarray, ahead=_UNSET) -> float:
         """Climb rate (m/s) from x: :data:`BACKUP_CLIMB_MPS`, raised to keep :data:`BACKUP_CLEAR_M` over the
         track ahead at the ground speed (max over s > 0 of (T(s) + clear − h) / (s / V)), at most
         :data:`BACKUP_CLIMB_MAX_MPS`."""
-        ahead = self._terrain_ahead(x) if ahead is None else ahead
+        ahead = self._terrain_ahead(x) if ahead is _UNSET else ahead
         if ahead is None:
             return self.climb_mps
         s, ground, speed = ahead

@@ -87,13 +87,15 @@ Go-around (cylinders), the lateral method is a setting:
 Arrival (wires)
     The reach caps the raised reference, so a wire sensed inside its lead
     shows the speed adaptation a parabola it can follow, not the wall: on
-    flight 688 of the on-path campaign (31 kts, a wire 36 m above a steep
+    flight 688 of the on-path campaign (31 kts, a wire 40 m above a steep
     slope, sensed 6.75 s ahead, 59 m to climb) the reference at the wire
     stayed below the floor, the floor rows went infeasible and the vehicle
     flew 38 m under the wire.  So each wire ahead also gives a time not to
     reach its zone before: T = T* + ``response_s``, T* where the reach meets
     the zone's target (the largest over the zone's samples), ½·a_up·T*² +
     ẇ₀⁺·T* + ``ref_above_floor_m`` = target − h (:meth:`wire_arrival_s`);
+    T = 0 where no climb is needed, and no entry once the vehicle is inside
+    the zone (too late to slow for it).
     ``AvoidanceInfo.not_before`` carries (first zone sample, T) to
     :meth:`noe.guidance.speed.SpeedAdaptation.adapt`, which slows the
     profile just enough (its "Arrival" paragraph).  A wire sensed beyond its
@@ -469,7 +471,7 @@ class ObstacleAvoidance:
             lead_used = max(lead_used, lead)
             zone = d <= cfg.wire_zone_m
             floor[zone] = np.maximum(floor[zone], f[zone])
-            if altitude_m is not None and np.any(zone[1:]):
+            if altitude_m is not None and not zone[0] and np.any(zone[1:]):  # in the zone already: too late to slow
                 first = 1 + int(np.argmax(zone[1:]))
                 self.info.not_before.append(
                     (first, self.wire_arrival_s(float(np.max(target[zone])) - altitude_m, climb_mps)))
@@ -501,7 +503,9 @@ class ObstacleAvoidance:
         """The earliest time (s from now) the vehicle may reach a wire's zone when its reference must climb
         ``climb_m`` (m, zone target − the vehicle's height) from a climb rate ``climb_mps`` (m/s, up): the raised
         reference's reach ``ref_above_floor_m`` + ẇ₀⁺·T + ½·a_up·T² (module docstring) meets the target at
-        T*, and the closed loop follows it ``response_s`` later (module docstring, "Arrival")."""
+        T*, and the closed loop follows it ``response_s`` later (module docstring, "Arrival"); 0 when no climb is
+        needed (the reach starts at the target).  A sinking vehicle counts as ẇ₀ = 0, as in the reach itself: the
+        time to stop its descent is not included."""
         cfg = self.cfg
         rise = climb_m - cfg.ref_above_floor_m
         if rise <= 0.0:
