@@ -22,6 +22,15 @@ which the MPC's predicted outputs are compared with it.
   approached with time constant τ.  So a large heading error or a corner is
   flown as a bank-limited, rate-limited turn, and a cross-track error is
   corrected back onto the line.
+
+  Near the goal L shrinks with the along-track distance r still to go:
+  L(r) = clip(r / 3, GOAL_APPROACH_MIN_M, L).  For a small offset the field
+  gives ḋ ≈ −V k d / L with k = 2χ_∞/π (2/3 at 60°), so d decays as
+  exp(−k s / L) with the distance s flown; with a fixed L an offset left by a
+  go-around 100 m before the goal (17 m at 45 kts, L = 116 m) is still 10 m at
+  the goal, outside its capture radius.  With L = r/3, d ln d / dr = 3k / r,
+  so d(r) = d₀ (r / r₀)^(3k) — (r/r₀)² at 60°: the offset is gone at the goal
+  (down to r = 3·GOAL_APPROACH_MIN_M, then exponential on that length).
 """
 
 from __future__ import annotations
@@ -38,6 +47,8 @@ import numpy as np
 from noe.errors import ConfigError
 
 END_MODES = ("through", "stop")
+GOAL_APPROACH_FRACTION = 1.0 / 3.0  # L ≤ this fraction of the along-track distance to the goal (module docstring)
+GOAL_APPROACH_MIN_M = 20.0  # … but never below this (m): the field's gain stays finite past the goal
 
 
 def reach_in_bounds(bounds, start, unit) -> float:
@@ -160,6 +171,7 @@ class RouteLineReference:
         if length < 1e-6:
             raise ConfigError("the route line needs distinct start and goal points")
         self.unit = delta / length
+        self.leg_m = length
         self.chi_line = math.atan2(self.unit[1], self.unit[0])
         self.speed = float(speed_mps)
         self.agl = float(agl_m)
@@ -174,38 +186,54 @@ class RouteLineReference:
         rel = np.asarray(position_ne, dtype=float) - self.start
         return float(-rel[0] * self.unit[1] + rel[1] * self.unit[0])
 
-    def desired_course(self, d: float) -> float:
-        """χ_d (rad) at cross-track distance d (m): the vector field toward the line."""
-        return self.chi_line - self.chi_inf * (2.0 / math.pi) * math.atan(d / self.length_m)
+    def along_track(self, position_ne) -> float:
+        """Distance (m) of a point along the route line from the start."""
+        rel = np.asarray(position_ne, dtype=float) - self.start
+        return float(rel[0] * self.unit[0] + rel[1] * self.unit[1])
+
+    def approach_length(self, remaining_m: float) -> float:
+        """The field's L (m) with ``remaining_m`` still to go along the line to the goal (module docstring)."""
+        return min(max(remaining_m * GOAL_APPROACH_FRACTION, GOAL_APPROACH_MIN_M), self.length_m)
+
+    def desired_course(self, d: float, remaining_m: float = math.inf) -> float:
+        """χ_d (rad) at cross-track distance d (m), ``remaining_m`` before the goal: the field toward the line."""
+        return self.chi_line - self.chi_inf * (2.0 / math.pi) * math.atan(d / self.approach_length(remaining_m))
 
     def sample(self, position_ne, n_steps: int, dt: float, course: float | None = None) -> ReferenceHorizon:
         """Reference at k = 0 … n_steps, k·dt seconds ahead of now."""
         p = np.asarray(position_ne, dtype=float).copy()
         n, e, psi = np.empty(n_steps + 1), np.empty(n_steps + 1), np.empty(n_steps + 1)
-        chi = self.desired_course(self.cross_track(p)) if course is None else float(course)
+        if course is None:
+            chi = self.desired_course(self.cross_track(p), self.leg_m - self.along_track(p))
+        else:
+            chi = float(course)
         step, max_turn = self.speed * dt, self.turn_rate * dt
         n_min, n_max, e_min, e_max = self.terrain.bounds
         inset = 1e-6 * max(n_max - n_min, e_max - e_min)  # queries exactly on the edge may fail
         n_min, n_max, e_min, e_max = n_min + inset, n_max - inset, e_min + inset, e_max - inset
         _walk_course(p[0], p[1], chi, self.start[0], self.start[1], self.unit[0], self.unit[1], self.chi_line,
-                     self.chi_inf, self.length_m, self.tau, dt, step, max_turn, n_min, n_max, e_min, e_max, n, e, psi)
+                     self.chi_inf, self.length_m, self.leg_m, self.tau, dt, step, max_turn, n_min, n_max, e_min, e_max,
+                     n, e, psi)
         psi = np.unwrap(psi)
         ground = self.terrain.elevation(n, e)
         return ReferenceHorizon(n=n, e=e, h=ground + self.agl, psi=psi, terrain=ground)
 
 
 @numba.njit(cache=True)
-def _walk_course(pn, pe, chi, sn, se, un, ue, chi_line, chi_inf, length_m, tau, dt, step, max_turn,
+def _walk_course(pn, pe, chi, sn, se, un, ue, chi_line, chi_inf, length_m, leg_m, tau, dt, step, max_turn,
                  n_min, n_max, e_min, e_max, n, e, psi):  # pragma: no cover - compiled
     """RouteLineReference's path: n, e, psi[k] (m, m, rad) for k = 0 … len − 1 from (pn, pe) at course chi.
 
-    The course follows the vector field χ_d(d) = χ_line − χ_∞ (2/π) atan(d/L) with time constant τ (s)
-    at |Δχ| ≤ max_turn per step; each step moves ``step`` (m) along it, held inside the rectangle.
+    The course follows the vector field χ_d(d) = χ_line − χ_∞ (2/π) atan(d/L(r)) with time constant τ (s)
+    at |Δχ| ≤ max_turn per step, r = leg_m − the along-track distance (``approach_length``, written out);
+    each step moves ``step`` (m) along it, held inside the rectangle.
     """
     for k in range(n.size):
         n[k], e[k], psi[k] = pn, pe, chi
         d = -(pn - sn) * ue + (pe - se) * un
-        chi_d = chi_line - chi_inf * (2.0 / math.pi) * math.atan(d / length_m)
+        remaining = leg_m - ((pn - sn) * un + (pe - se) * ue)
+        length = min(max(remaining * GOAL_APPROACH_FRACTION, GOAL_APPROACH_MIN_M), length_m)
+        chi_d = chi_line - chi_inf * (2.0 / math.pi) * math.atan(d / length)
         err = (chi_d - chi + math.pi) % (2.0 * math.pi) - math.pi
         chi += min(max(err * dt / tau, -max_turn), max_turn)
         pn = min(max(pn + step * math.cos(chi), n_min), n_max)
