@@ -509,7 +509,7 @@ def sensed_map(truth_terrain, the_map, prior_sigma_m: float, spread_length_m, sp
     None for k = 0); the sight limit asks to climb ``sight_sigma_k``·σ_prior within the seen distance
     (None for k = 0)."""
     from noe.guidance.speed import SightLimit
-    from noe.terrain.fused import FusedElevationMap, RaisedFloor
+    from noe.terrain.fused import FusedElevationMap, RaisedFloor, SeenFloor
     from noe.terrain.truth import LocalGrid
 
     h = min(FUSED_SPACING_M, spacing_m)
@@ -517,7 +517,7 @@ def sensed_map(truth_terrain, the_map, prior_sigma_m: float, spread_length_m, sp
     grid = LocalGrid.covering((n0, n1 - h, e0, e1 - h), h)  # whole spacings inside the truth's box
     fused = FusedElevationMap(the_map, grid, prior_sigma_m, spread_length_m=spread_length_m,
                               slope_sigma=FLIGHT_SLOPE_SIGMA)
-    floor = RaisedFloor(fused, floor_sigma_k) if floor_sigma_k > 0 else None
+    floor = SeenFloor(RaisedFloor(fused, floor_sigma_k) if floor_sigma_k > 0 else fused, fused)
     sight = SightLimit.from_fused(fused, sight_sigma_k * prior_sigma_m) if sight_sigma_k > 0 else None
     return fused, floor, sight
 

@@ -59,37 +59,42 @@ def test_everything_seen_far_enough_leaves_the_reference_untouched():
     assert SpeedAdaptation(terrain, 10.0).sight is None
 
 
-def test_sight_from_a_fused_map_counts_only_seen_nodes():
+def test_sight_from_a_fused_map_counts_only_cells_seen_at_all_four_corners():
     grid = LocalGrid(0.0, -50.0, 10.0, (40, 11))
     fused = FusedElevationMap(Flat(0.0, bounds=(0, 390, -50, 50)), grid, 19.0)
     fused.count[:8, :] = 1  # nodes n = 0 … 70 m seen
     sight = SightLimit.from_fused(fused, 38.0)
     s = np.linspace(0.0, 300.0, 301)
-    assert sight.seen_distance_m(s, s, np.zeros_like(s)) == pytest.approx(75.0, abs=1.0)  # nearest node to 76 m: 80
+    assert sight.seen_distance_m(s, s, np.zeros_like(s)) == 70.0  # the cell [70, 80) m has its n = 80 corners unseen
+    # One unseen corner is enough: the node (30 m, 0 m) unseen ends the seen distance at its cells' edge, 20 m.
+    fused.count[:8, :] = 1
+    fused.count[3, 5] = 0
+    assert sight.seen_distance_m(s, s, np.zeros_like(s)) == 20.0
+    assert bool(fused.seen_at(25.0, 9.9)) is False and bool(fused.seen_at(25.0, 10.0)) is True  # cells e ≥ 10 m
     fused.count[...] = 1
     assert sight.seen_distance_m(s, s, np.zeros_like(s)) == 300.0
 
 
 def test_the_unscanned_node_behind_the_start_does_not_end_the_seen_distance():
-    """At t = 0 the node nearest the vehicle can be one behind it (n = 0 for a vehicle at n = 4 m on a
-    10 m grid) that the forward LIDAR has not reached: the samples there are within half a node's
-    diagonal (7.07 m) and come before the first seen one, so they do not make d = 0."""
+    """At t = 0 the cell under the vehicle can have a corner behind it (n = 0 for a vehicle at n = 4 m on a
+    10 m grid) that the forward LIDAR has not reached: the samples there are within a node's diagonal
+    (14.1 m) and come before the first seen one, so they do not make d = 0."""
     grid = LocalGrid(0.0, -50.0, 10.0, (40, 11))
     fused = FusedElevationMap(Flat(0.0, bounds=(0, 390, -50, 50)), grid, 19.0)
     fused.count[1:8, :] = 1  # n = 10 … 70 m seen, the node at n = 0 not
     sight = SightLimit.from_fused(fused, 38.0)
-    assert sight.near_m == pytest.approx(10.0 / math.sqrt(2.0))
+    assert sight.near_m == pytest.approx(10.0 * math.sqrt(2.0))
     s = np.linspace(0.0, 300.0, 301)
-    start = 4.0  # the vehicle at n = 4 m: its samples n < 5 m read the unseen node at n = 0
-    assert sight.seen_distance_m(s, start + s, np.zeros_like(s)) == pytest.approx(71.0, abs=1.0)  # 75 m − 4 m
+    start = 4.0  # the vehicle at n = 4 m: its samples n < 10 m lie in the cell with the unseen n = 0 corners
+    assert sight.seen_distance_m(s, start + s, np.zeros_like(s)) == 66.0  # cells seen from n = 10 to 70 m
     # An unseen stretch reaching past near_m ends the seen distance at its first sample past near_m …
     fused.count[:, :] = 0
-    fused.count[2:8, :] = 1  # nodes n = 0 and 10 m unseen: the samples up to n = 14 m (s = 10 m)
-    assert sight.seen_distance_m(s, start + s, np.zeros_like(s)) == 8.0  # the first sample at s ≥ 7.07 m
+    fused.count[2:8, :] = 1  # nodes n = 0 and 10 m unseen: the cells up to n = 20 m (s = 16 m)
+    assert sight.seen_distance_m(s, start + s, np.zeros_like(s)) == 15.0  # the first sample at s ≥ 14.1 m
     # … and so does an unseen node after a seen one, however near (the stretch is not leading).
     fused.count[:, :] = 1
-    fused.count[1, :] = 0  # n = 10 m unseen: the samples from n = 5 m
-    assert sight.seen_distance_m(s, 4.0 + s, np.zeros_like(s)) == pytest.approx(1.0, abs=1.0)
+    fused.count[2, :] = 0  # n = 20 m unseen: the cells from n = 10 m
+    assert sight.seen_distance_m(s, 4.0 + s, np.zeros_like(s)) == 6.0
 
 
 def test_bad_sight_settings_are_refused():
@@ -143,3 +148,28 @@ def test_at_nominal_speed_only_a_sight_limited_adaptation_raises_the_reference()
     np.testing.assert_array_equal(out.n, h.n)  # not re-timed: only the altitude
     assert np.all(out.h >= h.h - 1e-12) and out.h.max() - h.h.max() < 1e-9  # valleys bridged, crests kept
     assert np.max(np.diff(out.h, 2)) <= 1.5 * 0.05 ** 2 * (1 + 1e-9) < np.max(np.diff(h.h, 2))
+
+
+def test_unseen_terrain_is_held_on_the_seen_trend_never_below_it():
+    """Past the seen distance the altitude reference is at least h_last + slope·(s − s_last), the slope that of
+    the last TREND_M of seen path (closed form on a 0.5 ramp seen up to 40 m, a map that dives after it)."""
+    from noe.guidance.speed import TREND_M
+
+    s = np.arange(0.0, 101.0, 1.0)
+    n, e = s.copy(), np.zeros_like(s)
+    ramp = 6.0 + 0.5 * s
+    dive = np.where(s < 40.0, ramp, ramp[40] - 1.0 * (s - 40.0))  # the unseen map falls away at 1:1
+    sight = SightLimit(seen_up_to(40.0), 38.0)  # samples n < 40 m seen: the first unseen one is s = 40 m
+    held = sight.hold_seen_trend(s, n, e, dive)
+    np.testing.assert_array_equal(held[:40], dive[:40])  # the seen part is not touched
+    last = 39
+    back = int(np.searchsorted(s, s[last] - TREND_M))
+    slope = (dive[last] - dive[back]) / (s[last] - s[back])
+    assert slope == pytest.approx(0.5)
+    np.testing.assert_allclose(held[40:], dive[last] + 0.5 * (s[40:] - s[last]), rtol=1e-12)
+    # A map above the trend stands (the hold only raises); a fully seen path is returned as given.
+    wall = np.where(s < 40.0, ramp, ramp + 30.0)
+    np.testing.assert_array_equal(sight.hold_seen_trend(s, n, e, wall), wall)
+    np.testing.assert_array_equal(SightLimit(seen_up_to(1e9), 38.0).hold_seen_trend(s, n, e, dive), dive)
+    # Nothing seen (or one sample): no trend to hold.
+    np.testing.assert_array_equal(SightLimit(seen_up_to(-1.0), 38.0).hold_seen_trend(s, n, e, dive), dive)

@@ -86,3 +86,24 @@ def test_straight_pass_converges_to_the_truth_where_seen_and_keeps_the_prior_els
     fused.rebuild()
     assert np.max(np.abs(windowed - fused.elevation(pts_n, pts_e))) < 1e-5
     assert np.max(np.abs(np.subtract(g_windowed, fused.gradient(pts_n, pts_e)))) < 1e-6
+
+
+def test_the_seen_floor_is_the_base_over_seen_cells_and_drops_away_elsewhere():
+    from noe.terrain.fused import UNSEEN_FLOOR_DROP_M, RaisedFloor, SeenFloor
+
+    grid = LocalGrid(0.0, 0.0, 10.0, (20, 20))
+    fused = FusedElevationMap(SineHills([(5.0, 200.0)], bounds=(0, 190, 0, 190)), grid, 18.0)
+    fused.count[:6, :6] = 1  # nodes 0 … 50 m seen in both axes: cells [0, 50)² have all four corners seen
+    base = RaisedFloor(fused, 1.0)
+    floor = SeenFloor(base, fused)
+    n = np.array([5.0, 49.9, 50.1, 120.0, 25.0])
+    e = np.array([5.0, 49.9, 25.0, 25.0, 55.0])
+    seen = np.array([True, True, False, False, False])
+    np.testing.assert_array_equal(fused.seen_at(n, e), seen)
+    h, gn, ge = floor.elevation_and_gradient(n, e)
+    hb, gbn, gbe = base.elevation_and_gradient(n, e)
+    np.testing.assert_allclose(h, np.where(seen, hb, hb - UNSEEN_FLOOR_DROP_M), rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(gn, gbn)
+    np.testing.assert_array_equal(ge, gbe)
+    np.testing.assert_allclose(floor.elevation(n, e), h, rtol=0, atol=1e-9)
+    assert floor.bounds == fused.bounds

@@ -55,6 +55,14 @@ not yet seen (:meth:`SightLimit.seen_distance_m`; the path's whole length when a
 Without ``sight`` nothing changes.  Stopping (v ≤ √(2 a d)) is not the criterion: the vehicle is
 not asked to hover, it climbs away.
 
+**Seen trend** (with ``sight``).  Past the seen distance the fused map is the prior plus the innovations
+spread from the seen nodes, which can over-correct: on São Tomé route A (map 30–90 m above the truth) the
+reference 20–40 m ahead lay 30–58 m below the truth and asked for a 36 m dive within the horizon, which the
+MPC flew until the real slope came into view.  So the altitude reference past the first unseen sample is
+held at least on the line the last :data:`TREND_M` of seen path sets (:meth:`SightLimit.hold_seen_trend`):
+the unseen map may raise it, never pull it below the seen trend.  The speed profile's climb limit sees the
+held reference.
+
 **Arrival** (``not_before``: (sample, T) pairs; the obstacle guidance's wire zones, whose raised
 reference needs T to climb to its target, noe.obstacles.avoidance "Arrival (wires)").  The samples
 up to each such sample are capped at the largest speed c with which a profile from the speed
@@ -97,6 +105,10 @@ PUSH_MPS2 = None
 """Largest downward vertical acceleration the sight-limited reference asks for (m/s²; :meth:`SightLimit.envelope`)."""
 PULL_MPS2 = 1.5
 """Largest upward vertical acceleration the sight-limited reference asks for (m/s²)."""
+
+
+TREND_M = 20.0
+"""Length of seen path (m) whose slope :meth:`SightLimit.hold_seen_trend` carries on past the seen distance."""
 
 
 class SightLimit:
@@ -158,16 +170,9 @@ class SightLimit:
 
     @classmethod
     def from_fused(cls, fused, climb_margin_m: float, response_s: float = 0.45) -> SightLimit:
-        """Seen = the fused map's nearest node has fused a return (:attr:`FusedElevationMap.seen`); ``near_m`` is
-        half a node's diagonal (the farthest a path sample can be from its nearest node)."""
-        g = fused.grid
-
-        def seen(n, e):
-            i = np.clip(np.rint((np.asarray(n) - g.n0_m) / g.spacing_m).astype(np.intp), 0, g.shape[0] - 1)
-            j = np.clip(np.rint((np.asarray(e) - g.e0_m) / g.spacing_m).astype(np.intp), 0, g.shape[1] - 1)
-            return fused.count[i, j] > 0
-
-        return cls(seen, climb_margin_m, response_s, near_m=g.spacing_m * math.sqrt(0.5))
+        """Seen = :meth:`FusedElevationMap.seen_at` (all four nodes of the point's cell have fused a return);
+        ``near_m`` is a node's diagonal (the farthest a path sample can be from a corner of its cell)."""
+        return cls(fused.seen_at, climb_margin_m, response_s, near_m=fused.grid.spacing_m * math.sqrt(2.0))
 
     def seen_distance_m(self, s: np.ndarray, n: np.ndarray, e: np.ndarray) -> float:
         """Arc length (m) to the first path sample over unseen terrain (the path's length if none).
@@ -179,6 +184,24 @@ class SightLimit:
         lead = (s < self.near_m) & ~np.logical_or.accumulate(seen)  # unseen, near, before anything seen
         unseen = ~(seen | lead)
         return float(s[np.argmax(unseen)]) if unseen.any() else float(s[-1])
+
+    def hold_seen_trend(self, s: np.ndarray, n: np.ndarray, e: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """The altitude reference h (m) at path samples (arc length s, m; position n, e) held, past the first
+        sample over unseen terrain, at least on the line the last :data:`TREND_M` of seen path sets: the map
+        ahead is trusted to rise above the seen trend, not to fall below it (module docstring, "Seen
+        trend").  Unchanged when the whole path is seen or less than two samples of it are."""
+        h = np.asarray(h, dtype=float)
+        first = int(np.searchsorted(s, self.seen_distance_m(s, n, e)))
+        if first >= len(s) or first < 2:
+            return h
+        last = first - 1
+        back = int(np.searchsorted(s, s[last] - TREND_M))
+        if s[last] - s[back] < 1e-6:
+            return h
+        slope = (h[last] - h[back]) / (s[last] - s[back])
+        out = h.copy()
+        out[first:] = np.maximum(h[first:], h[last] + slope * (s[first:] - s[last]))
+        return out
 
     def speed_cap_mps(self, seen_m: float, climb_mps: float) -> float:
         """v_sight (m/s) for a seen distance (m) and climb rate (m/s); inf when no margin is needed."""
@@ -283,12 +306,16 @@ class SpeedAdaptation:
         the profile is not capped by it); ``not_before``: (sample index of ``path``, s) pairs, samples not to be
         reached sooner (the obstacle guidance's wire zones, :attr:`AvoidanceInfo.not_before`).
         """
-        s, commanded = self.profile(path, shaped.h, not_before)
+        shaped_h = shaped.h
+        if self.sight is not None:
+            s0 = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(path.n), np.diff(path.e)))])
+            shaped_h = self.sight.hold_seen_trend(s0, path.n, path.e, shaped.h)
+        s, commanded = self.profile(path, shaped_h, not_before)
         v = commanded if vehicle_mps is None else np.minimum(commanded, self.reachable_mps(s, vehicle_mps))
         if np.all(v >= self.nominal) and self.commanded >= self.nominal:
             if self.sight is None:
                 return None
-            h = self.sight.envelope(path.h, dt)
+            h = self.sight.envelope(self.sight.hold_seen_trend(s, path.n, path.e, path.h), dt)
             if np.array_equal(h, path.h):
                 return None
             self.enveloped_updates += 1
@@ -302,7 +329,7 @@ class SpeedAdaptation:
         ground = self.terrain.elevation(n, e)
         h = ground + np.interp(sk, s, path.h - path.terrain)
         if self.sight is not None:
-            h_env = self.sight.envelope(h, dt)
+            h_env = self.sight.envelope(self.sight.hold_seen_trend(sk, n, e, h), dt)
             self.enveloped_updates += int(not np.array_equal(h_env, h))
             h = h_env
         t_c = t if v is commanded else _arrival_times(s, commanded)

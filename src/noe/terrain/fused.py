@@ -210,6 +210,18 @@ class FusedElevationMap(TerrainSurface):
         """Nodes that have fused at least one return (bool, grid shape)."""
         return self.count > 0
 
+    def seen_at(self, n, e) -> np.ndarray:
+        """True at local (n, e) (m) when all four nodes of its grid cell have fused a return (bool array).
+
+        Not the nearest node alone: the map between nodes is a spline through them, so next to an unseen
+        node it is pulled toward that node's prior (on São Tomé route A, map 30–90 m off, points whose
+        nearest node was seen lay 15–30 m below the truth at the seen edge)."""
+        g = self.grid
+        i = np.clip(np.floor((np.asarray(n) - g.n0_m) / g.spacing_m).astype(np.intp), 0, g.shape[0] - 2)
+        j = np.clip(np.floor((np.asarray(e) - g.e0_m) / g.spacing_m).astype(np.intp), 0, g.shape[1] - 2)
+        c = self.count
+        return (c[i, j] > 0) & (c[i + 1, j] > 0) & (c[i, j + 1] > 0) & (c[i + 1, j + 1] > 0)
+
     # -- fusion ----------------------------------------------------------------------------
     def update(self, cloud, sigma_pos_h_m: float = 0.0, sigma_pos_v_m: float = 0.0, kinds=(1,)) -> FusionInfo:
         """Fuse one scan's :class:`~noe.world.lidar.PointCloud` (returns of ``kinds``; 1 = terrain).
@@ -386,3 +398,43 @@ class RaisedFloor(TerrainSurface):
     def _elevation_and_gradient(self, n, e):
         h, gn, ge = self.fused._elevation_and_gradient(n, e)
         return h + self.k_sigma * self.fused.uncertainty(n, e), gn, ge
+
+
+UNSEEN_FLOOR_DROP_M = 1000.0
+"""How far below the map :class:`SeenFloor` puts the floor over unseen terrain (m): far enough that no
+floor row there can bind (the MPC prunes rows its controls cannot reach), finite so nothing downstream
+meets an infinity."""
+
+
+class SeenFloor(TerrainSurface):
+    """The MPC's floor over seen terrain only (:meth:`FusedElevationMap.seen_at`): ``base`` (the fused map
+    or a :class:`RaisedFloor`) there, :data:`UNSEEN_FLOOR_DROP_M` below it elsewhere, the gradient ``base``'s.
+
+    Over unseen terrain the floor would rest on the map, which may be wrong by more than the whole climb
+    ahead (São Tomé: 65–128 m): where the map is too high it put phantom walls into the horizon (the
+    floor rows infeasible, the vehicle climbing to 18 m AGL, stopping and backing away before them);
+    where it is too low it constrained nothing.  The sight limit (:mod:`noe.guidance.speed`) is what
+    keeps the vehicle able to climb what it has not yet seen.
+    """
+
+    def __init__(self, base: TerrainSurface, fused: FusedElevationMap):
+        self.base = base
+        self.fused = fused
+        self.frame = getattr(fused.prior, "frame", None)
+
+    @property
+    def bounds(self):
+        return self.base.bounds
+
+    def _drop(self, n, e):
+        return np.where(self.fused.seen_at(n, e), 0.0, UNSEEN_FLOOR_DROP_M)
+
+    def _elevation(self, n, e):
+        return self.base._elevation(n, e) - self._drop(n, e)
+
+    def _gradient(self, n, e):
+        return self.base._gradient(n, e)
+
+    def _elevation_and_gradient(self, n, e):
+        h, gn, ge = self.base._elevation_and_gradient(n, e)
+        return h - self._drop(n, e), gn, ge
