@@ -500,14 +500,14 @@ def _sensing(scenario: Scenario, dem, the_map: LocalTerrain, frame, n_range, e_r
 
 def sensed_map(truth_terrain, the_map, prior_sigma_m: float, spread_length_m, spacing_m: float,
                floor_sigma_k: float = 0.0, sight_sigma_k: float = 0.0):
-    """(fused map, MPC floor terrain or None, speed sight limit or None) of a flight with the LIDAR.
+    """(fused map, MPC floor terrain, speed sight limit or None) of a flight with the LIDAR.
 
     The fused map (:class:`noe.terrain.fused.FusedElevationMap`) covers the truth's box at
     :data:`FUSED_SPACING_M` (or ``spacing_m`` when finer), its prior the map with 1σ ``prior_sigma_m``,
     innovations spread over ``spread_length_m`` (None: not spread), returns weighted by
-    :data:`FLIGHT_SLOPE_SIGMA`; the floor is it + ``floor_sigma_k``·σ (:class:`~noe.terrain.fused.RaisedFloor`;
-    None for k = 0); the sight limit asks to climb ``sight_sigma_k``·σ_prior within the seen distance
-    (None for k = 0)."""
+    :data:`FLIGHT_SLOPE_SIGMA`; the floor is it (+ ``floor_sigma_k``·σ, :class:`~noe.terrain.fused.RaisedFloor`,
+    for k > 0) over seen cells only (:class:`~noe.terrain.fused.SeenFloor`); the sight limit asks to climb
+    ``sight_sigma_k``·σ_prior within the seen distance (None for k = 0)."""
     from noe.guidance.speed import SightLimit
     from noe.terrain.fused import FusedElevationMap, RaisedFloor, SeenFloor
     from noe.terrain.truth import LocalGrid

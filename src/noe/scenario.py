@@ -14,7 +14,7 @@ Schema (every key optional except where noted; unknown keys are errors)::
     map_reduce = 1                   # N > 1: dem is the truth, the map is it block-averaged by N (10: 3″ → 30″)
     map_error = "none"               # or "dted0" | "dted1" | "srtm": truth = map + that seeded error ([world] seed)
     lidar = false                    # a forward scanning LIDAR on the truth, fused into the map the MPC plans on
-    floor_sigma_k = 0.0              # with the LIDAR: the MPC floor is the fused map + k·σ (σ: its uncertainty)
+    floor_sigma_k = 0.0              # with the LIDAR: the MPC floor is the fused map + k·σ over seen cells
     sight_sigma_k = 2.0              # with the LIDAR: slow to climb k·σ_prior within the seen distance (0: off)
 
     [route]                          # start and goal, or waypoints, or a route file (one of the three)
@@ -140,7 +140,7 @@ class TerrainSection:
     map_reduce: int = 1  # > 1: the map is dem reduced by this factor, the truth dem itself
     map_error: str = "none"  # truth = map + this product's seeded error field (noe.terrain.truth)
     lidar: bool = False  # scanning LIDAR on the truth → fused map the MPC plans on
-    floor_sigma_k: float = 0.0  # MPC floor = fused map + k·σ (with the LIDAR; 0: the fused map, docs/terrain-truth.md)
+    floor_sigma_k: float = 0.0  # MPC floor = fused map + k·σ over seen cells (with the LIDAR; docs/terrain-truth.md)
     sight_sigma_k: float = 2.0  # speed vs sight: climb k·σ_prior within the seen distance (with the LIDAR; 0: off)
 
     @property

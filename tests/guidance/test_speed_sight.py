@@ -166,10 +166,24 @@ def test_unseen_terrain_is_held_on_the_seen_trend_never_below_it():
     back = int(np.searchsorted(s, s[last] - TREND_M))
     slope = (dive[last] - dive[back]) / (s[last] - s[back])
     assert slope == pytest.approx(0.5)
-    np.testing.assert_allclose(held[40:], dive[last] + 0.5 * (s[40:] - s[last]), rtol=1e-12)
+    trend = dive[last] + 0.5 * (s[40:] - s[last])
+    np.testing.assert_allclose(held[40:], np.minimum(trend, dive[40:] + 38.0), rtol=1e-12)  # capped 38 m above
+    assert np.any(held[40:] == trend) and np.any(held[40:] < trend)  # the trend and the cap each bind somewhere
     # A map above the trend stands (the hold only raises); a fully seen path is returned as given.
     wall = np.where(s < 40.0, ramp, ramp + 30.0)
     np.testing.assert_array_equal(sight.hold_seen_trend(s, n, e, wall), wall)
     np.testing.assert_array_equal(SightLimit(seen_up_to(1e9), 38.0).hold_seen_trend(s, n, e, dive), dive)
+    # … also when its last sample breaks the slope (the seen distance is then s[-1] as for an unseen last
+    # sample: the hold must tell the two apart), and when the path's end repeats its last point.
+    crest = np.where(s < 100.0, ramp, ramp[99])
+    np.testing.assert_array_equal(SightLimit(seen_up_to(1e9), 38.0).hold_seen_trend(s, n, e, crest), crest)
+    s_rep = np.concatenate([s, [100.0, 100.0]])
+    h_rep = np.concatenate([crest, [crest[-1]] * 2])
+    np.testing.assert_array_equal(SightLimit(seen_up_to(1e9), 38.0).hold_seen_trend(s_rep, s_rep, s_rep * 0, h_rep),
+                                  h_rep)
+    # The hold is capped at climb_margin_m above the map: a steep seen climb is not carried on without bound.
+    low = SightLimit(seen_up_to(40.0), 10.0).hold_seen_trend(s, n, e, dive)
+    np.testing.assert_allclose(low[40:], np.minimum(dive[last] + 0.5 * (s[40:] - s[last]), dive[40:] + 10.0))
+    assert np.max(low[40:] - dive[40:]) == pytest.approx(10.0)
     # Nothing seen (or one sample): no trend to hold.
     np.testing.assert_array_equal(SightLimit(seen_up_to(-1.0), 38.0).hold_seen_trend(s, n, e, dive), dive)

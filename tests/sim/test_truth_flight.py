@@ -67,6 +67,11 @@ def test_lidar_and_fused_map_keep_clearance_over_the_same_truth(tmp_path):
     late = n > 400.0  # the map 10 m low here, and the LIDAR has seen the ground under the vehicle long before
     assert np.max(np.abs(r.map_terrain[late] - r.terrain[late])) > 9.0
     assert np.max(np.abs(r.fused_terrain[late] - r.terrain[late])) < 1.0
+    # The floor in force is recorded over seen cells (the fused map there: no margin by default), NaN where the
+    # floor over unseen cells is dropped (SeenFloor) — never the dropped floor 1000 m down.
+    seen = np.isfinite(r.floor)
+    assert seen[late].all() and np.all(r.floor[seen] > r.terrain[seen] - 5.0)
+    np.testing.assert_allclose(r.floor[late], r.fused_terrain[late], atol=1e-6)
     # Saved as trajectory columns, read back; the altitude profile draws both lines.
     back = RunResult.load(r.save(tmp_path / "run"))
     np.testing.assert_allclose(back.map_terrain, r.map_terrain, rtol=1e-8)

@@ -29,8 +29,12 @@ which the MPC's predicted outputs are compared with it.
   exp(−k s / L) with the distance s flown; with a fixed L an offset left by a
   go-around 100 m before the goal (17 m at 45 kts, L = 116 m) is still 10 m at
   the goal, outside its capture radius.  With L = r/3, d ln d / dr = 3k / r,
-  so d(r) = d₀ (r / r₀)^(3k) — (r/r₀)² at 60°: the offset is gone at the goal
-  (down to r = 3·GOAL_APPROACH_MIN_M, then exponential on that length).
+  so d(r) = d₀ (r / r₀)^(3k) — (r/r₀)² at 60°, down to r = 3·GOAL_APPROACH_MIN_M,
+  then exponential on that length: a 17 m offset 100 m out is 0.8 m at the goal.
+  That is the field without the course lag τ; with τ = 1.5 s at 45 kts the walk
+  overshoots a little (−1.4 m at the goal from the same start).  On legs shorter
+  than 3L the shrink acts from the leg's start, and in a mission at every
+  intermediate waypoint (each leg's goal).
 """
 
 from __future__ import annotations

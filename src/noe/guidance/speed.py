@@ -59,9 +59,10 @@ not asked to hover, it climbs away.
 spread from the seen nodes, which can over-correct: on São Tomé route A (map 30–90 m above the truth) the
 reference 20–40 m ahead lay 30–58 m below the truth and asked for a 36 m dive within the horizon, which the
 MPC flew until the real slope came into view.  So the altitude reference past the first unseen sample is
-held at least on the line the last :data:`TREND_M` of seen path sets (:meth:`SightLimit.hold_seen_trend`):
-the unseen map may raise it, never pull it below the seen trend.  The speed profile's climb limit sees the
-held reference.
+held at least on the line the last :data:`TREND_M` of seen path sets (:meth:`SightLimit.hold_seen_trend`),
+capped at ``climb_margin_m`` above the map (so a steep seen climb before a crest is not carried on without
+bound): the unseen map may raise it, never pull it below the seen trend.  The speed profile's climb limit
+sees the held reference.
 
 **Arrival** (``not_before``: (sample, T) pairs; the obstacle guidance's wire zones, whose raised
 reference needs T to climb to its target, noe.obstacles.avoidance "Arrival (wires)").  The samples
@@ -115,11 +116,11 @@ class SightLimit:
     """The sight cap of the speed profile (module docstring): v ≤ d_seen / (Δh / w_c + τ).
 
     ``seen``: a callable (n, e) → bool array, True over terrain the sensor has
-    seen (e.g. a fused map's node mask, :meth:`from_fused`); ``climb_margin_m``:
+    seen (e.g. a fused map's cells seen at all four corners, :meth:`from_fused`); ``climb_margin_m``:
     Δh, how much too low the unseen map may be (m); ``response_s``: τ (s);
     ``near_m``: unseen samples this close to the vehicle (m along the path) before the first seen one do
-    not end the seen distance — the quantisation of a node mask (:meth:`from_fused`: half a node's
-    diagonal), whose node nearest the vehicle may lie behind it, unscanned at the start of a flight.
+    not end the seen distance — the quantisation of a cell mask (:meth:`from_fused`: a node's
+    diagonal), whose cell under the vehicle may have corners behind it, unscanned at the start of a flight.
     """
 
     def __init__(self, seen, climb_margin_m: float, response_s: float = 0.45,
@@ -174,24 +175,31 @@ class SightLimit:
         ``near_m`` is a node's diagonal (the farthest a path sample can be from a corner of its cell)."""
         return cls(fused.seen_at, climb_margin_m, response_s, near_m=fused.grid.spacing_m * math.sqrt(2.0))
 
-    def seen_distance_m(self, s: np.ndarray, n: np.ndarray, e: np.ndarray) -> float:
-        """Arc length (m) to the first path sample over unseen terrain (the path's length if none).
+    def first_unseen(self, s: np.ndarray, n: np.ndarray, e: np.ndarray) -> int:
+        """Index of the first path sample over unseen terrain (``len(s)`` if none; arc length s, m).
 
         Unseen samples within ``near_m`` of the vehicle that come before the first seen sample are passed
-        over: at t = 0 the node nearest the vehicle may be one behind it that no scan has reached (the LIDAR
-        looks ahead), which read as d = 0 and slowed every LIDAR flight at its first update."""
+        over: at t = 0 the cell under the vehicle may have corners behind it that no scan has reached (the
+        LIDAR looks ahead), which read as d = 0 and slowed every LIDAR flight at its first update."""
         seen = np.asarray(self.seen(n, e), dtype=bool)
         lead = (s < self.near_m) & ~np.logical_or.accumulate(seen)  # unseen, near, before anything seen
         unseen = ~(seen | lead)
-        return float(s[np.argmax(unseen)]) if unseen.any() else float(s[-1])
+        return int(np.argmax(unseen)) if unseen.any() else len(s)
+
+    def seen_distance_m(self, s: np.ndarray, n: np.ndarray, e: np.ndarray) -> float:
+        """Arc length (m) to the first path sample over unseen terrain (the path's length if none;
+        :meth:`first_unseen`)."""
+        first = self.first_unseen(s, n, e)
+        return float(s[first]) if first < len(s) else float(s[-1])
 
     def hold_seen_trend(self, s: np.ndarray, n: np.ndarray, e: np.ndarray, h: np.ndarray) -> np.ndarray:
         """The altitude reference h (m) at path samples (arc length s, m; position n, e) held, past the first
-        sample over unseen terrain, at least on the line the last :data:`TREND_M` of seen path sets: the map
-        ahead is trusted to rise above the seen trend, not to fall below it (module docstring, "Seen
+        sample over unseen terrain, at least on the line the last :data:`TREND_M` of seen path sets — but
+        never more than ``climb_margin_m`` above h, the most the sight limit allows the map to be too low: the
+        map ahead is trusted to rise above the seen trend, not to fall below it (module docstring, "Seen
         trend").  Unchanged when the whole path is seen or less than two samples of it are."""
         h = np.asarray(h, dtype=float)
-        first = int(np.searchsorted(s, self.seen_distance_m(s, n, e)))
+        first = self.first_unseen(s, n, e)
         if first >= len(s) or first < 2:
             return h
         last = first - 1
@@ -200,7 +208,8 @@ class SightLimit:
             return h
         slope = (h[last] - h[back]) / (s[last] - s[back])
         out = h.copy()
-        out[first:] = np.maximum(h[first:], h[last] + slope * (s[first:] - s[last]))
+        trend = np.minimum(h[last] + slope * (s[first:] - s[last]), h[first:] + self.climb_margin_m)
+        out[first:] = np.maximum(h[first:], trend)
         return out
 
     def speed_cap_mps(self, seen_m: float, climb_mps: float) -> float:
@@ -259,7 +268,7 @@ class SpeedAdaptation:
         """(s, v): arc length along the path's samples (m) and the speed profile there (m/s); ``not_before``:
         (sample index, s) pairs, samples not to be reached sooner (module docstring, "Arrival")."""
         lim = self.limits
-        s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(path.n), np.diff(path.e)))])
+        s = arc_length(path.n, path.e)
         ds = np.diff(s)
         slope = np.zeros_like(s)
         ok = ds > 1e-9
@@ -308,8 +317,7 @@ class SpeedAdaptation:
         """
         shaped_h = shaped.h
         if self.sight is not None:
-            s0 = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(path.n), np.diff(path.e)))])
-            shaped_h = self.sight.hold_seen_trend(s0, path.n, path.e, shaped.h)
+            shaped_h = self.sight.hold_seen_trend(arc_length(path.n, path.e), path.n, path.e, shaped.h)
         s, commanded = self.profile(path, shaped_h, not_before)
         v = commanded if vehicle_mps is None else np.minimum(commanded, self.reachable_mps(s, vehicle_mps))
         if np.all(v >= self.nominal) and self.commanded >= self.nominal:
@@ -337,6 +345,11 @@ class SpeedAdaptation:
         self.adapted_updates += 1
         self.min_commanded = min(self.min_commanded, float(v.min()))
         return replace(path, n=n, e=e, h=h, psi=psi, terrain=ground)
+
+
+def arc_length(n: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Cumulative distance (m) along the points (n, e) (m), 0 at the first."""
+    return np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(n), np.diff(e)))])
 
 
 def _arrival_times(s: np.ndarray, v: np.ndarray) -> np.ndarray:

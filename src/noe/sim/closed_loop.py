@@ -370,10 +370,8 @@ def truth_summary(result, setup: TruthSetup, plan_map, agl_m) -> dict:
             gn, ge = fused.grid.mesh()
             d = fused.height[seen] - setup.terrain.elevation(gn[seen], ge[seen])
             out["fused_rms_vs_truth_seen_m"] = float(np.sqrt(np.mean(d ** 2)))
-        g = fused.grid
-        i = np.clip(np.rint((n - g.n0_m) / g.spacing_m).astype(np.intp), 0, g.shape[0] - 1)
-        j = np.clip(np.rint((e - g.e0_m) / g.spacing_m).astype(np.intp), 0, g.shape[1] - 1)
-        under = seen[i, j] & np.asarray(fused.contains(n, e), dtype=bool)
+        inside = np.asarray(fused.contains(n, e), dtype=bool)
+        under = inside & np.asarray(fused.seen_at(n, e), dtype=bool)  # the cell seen at all four corners
         if under.any():
             df = fused.elevation(n[under], e[under]) - truth_ground[under]
             out["fused_rms_vs_truth_under_track_seen_m"] = float(np.sqrt(np.mean(df ** 2)))
@@ -519,8 +517,14 @@ def run_closed_loop(
         lambda x: float(fused.elevation(x[State.N], x[State.E])) if bool(fused.contains(x[State.N], x[State.E]))
         else math.nan))
 
-    def floor_ground(x, ground) -> float:  # the floor's terrain under the vehicle, for the record
-        return ground if truth is None else float(floor_terrain.elevation(x[State.N], x[State.E]))
+    floor_covers = getattr(floor_terrain, "covers", None)  # noe.terrain.fused.SeenFloor: in force over seen cells
+
+    def floor_ground(x, ground) -> float:  # the floor's terrain under the vehicle, for the record (NaN: none)
+        if truth is None:
+            return ground
+        if floor_covers is not None and not bool(floor_covers(x[State.N], x[State.E])):
+            return math.nan
+        return float(floor_terrain.elevation(x[State.N], x[State.E]))
 
     def where(x) -> str:
         text = f", at n = {x[State.N]:.1f} m, e = {x[State.E]:.1f} m"

@@ -215,7 +215,8 @@ class FusedElevationMap(TerrainSurface):
 
         Not the nearest node alone: the map between nodes is a spline through them, so next to an unseen
         node it is pulled toward that node's prior (on São Tomé route A, map 30–90 m off, points whose
-        nearest node was seen lay 15–30 m below the truth at the seen edge)."""
+        nearest node was seen lay 15–30 m below the truth at the seen edge).  Points outside the grid take
+        its edge cell (the flight's fused grid covers the whole truth box, so none are)."""
         g = self.grid
         i = np.clip(np.floor((np.asarray(n) - g.n0_m) / g.spacing_m).astype(np.intp), 0, g.shape[0] - 2)
         j = np.clip(np.floor((np.asarray(e) - g.e0_m) / g.spacing_m).astype(np.intp), 0, g.shape[1] - 2)
@@ -369,6 +370,9 @@ class FusedElevationMap(TerrainSurface):
 class RaisedFloor(TerrainSurface):
     """The fused map raised by k·σ (m) — the MPC's floor terrain where the map is uncertain (issue 13 item 3).
 
+    In a flight it sits under a :class:`SeenFloor`, so the raise acts over seen cells only, where σ is a few
+    decimetres: over unseen cells the floor is dropped altogether.
+
     Elevation: ĥ(n, e) + k·σ(n, e) (σ = :meth:`FusedElevationMap.uncertainty`:
     the prior's σ where unseen, a few decimetres where seen); gradient: the
     fused map's alone (σ's own slope is left out: it is bilinear in P and
@@ -415,6 +419,11 @@ class SeenFloor(TerrainSurface):
     floor rows infeasible, the vehicle climbing to 18 m AGL, stopping and backing away before them);
     where it is too low it constrained nothing.  The sight limit (:mod:`noe.guidance.speed`) is what
     keeps the vehicle able to climb what it has not yet seen.
+
+    Only the MPC's predicted floor form (``floor_form = "predicted"``, the default) reads this surface; the
+    reference form floors on the reference's own terrain.  At the start of a flight the cell under the
+    vehicle may have corners no scan has reached yet: no floor is in force there until they are seen
+    (the flight record writes NaN for it).
     """
 
     def __init__(self, base: TerrainSurface, fused: FusedElevationMap):
@@ -425,6 +434,10 @@ class SeenFloor(TerrainSurface):
     @property
     def bounds(self):
         return self.base.bounds
+
+    def covers(self, n, e) -> np.ndarray:
+        """True where the floor is in force (the cell is seen; bool array)."""
+        return self.fused.seen_at(n, e)
 
     def _drop(self, n, e):
         return np.where(self.fused.seen_at(n, e), 0.0, UNSEEN_FLOOR_DROP_M)
