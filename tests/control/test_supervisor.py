@@ -210,6 +210,49 @@ def test_backup_out_climbs_a_slope_rising_under_its_track(slope):
         assert old.min() < 0.0 < clearance.min()
 
 
+def test_backup_climbs_over_an_obstacle_floor_the_reference_does_not_carry():
+    """A wire's floor (h ≥ 40 m at step 40, 2 s ahead, as the obstacle guidance's altitude rows give it) over
+    flat ground: without the rows the law holds BACKUP_AGL_M (20 m) and 3 m/s; with them it holds the floor and
+    climbs at (40 − 6) / 2 s = 17 m/s, capped at BACKUP_CLIMB_MAX_MPS; a lateral row (a tree's) is not a floor.
+    Flown, it passes higher at the floor's step than the law that ignores the rows (level flight 599 of the
+    reliability campaign levelled off in the backup under its wire and flew into it)."""
+    from noe.control.constraints import OutputConstraints
+
+    x = bad_state("level", speed=10.0)
+    rows = OutputConstraints(np.array([40, 60, 30]), np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 1.0, 0.0],
+                                                               [1.0, 0.0, 0.0, 0.0]]),
+                             np.array([40.0, 35.0, 500.0]), np.full(3, 1e30))
+    step, lower = rows.altitude_floors()
+    np.testing.assert_array_equal(step, [40, 60])
+    np.testing.assert_array_equal(lower, [40.0, 35.0])
+    plain, walled = ClimbAwayLaw(PARAMS, DT, Flat(0.0)), ClimbAwayLaw(PARAMS, DT, Flat(0.0))
+    plain.engage(x)
+    walled.engage(x, None, rows)
+    assert plain.h_hold == pytest.approx(BACKUP_AGL_M) and plain.climb_now == BACKUP_CLIMB_MPS
+    assert walled.h_hold == pytest.approx(40.0)
+    assert walled.climb_now == pytest.approx(min((40.0 - 6.0) / 2.0, BACKUP_CLIMB_MAX_MPS))
+    far = OutputConstraints(np.array([400]), np.array([[0.0, 0.0, 1.0, 0.0]]), np.array([90.0]), np.array([1e30]))
+    beyond = ClimbAwayLaw(PARAMS, DT, Flat(0.0))
+    beyond.engage(x, None, far)  # 20 s ahead: past the look-ahead, not a target yet
+    assert beyond.h_hold == pytest.approx(BACKUP_AGL_M)
+
+    def fly(law, floors):
+        law.engage(x, None, floors)
+        plant, X = HelicopterPlant(PARAMS, DT), [np.array(x)]
+        for k in range(80):
+            if k % 10 == 0:
+                law.retarget(X[-1], None, floors)
+            X.append(plant.step(X[-1], law.control(X[-1])))
+        return -np.array(X)[:, State.D]
+
+    h_walled, h_plain = fly(ClimbAwayLaw(PARAMS, DT, Flat(0.0)), rows), fly(ClimbAwayLaw(PARAMS, DT, Flat(0.0)), None)
+    # Both climb at their capped rates for the 2 s (the floor's 10 m/s, the plain law's 3 m/s toward 20 m), each
+    # losing at most the vertical loop's onset (climb_onset_loss_m): measured 5.42 m apart, bound 4.71 m.
+    bound = (2.0 * BACKUP_CLIMB_MAX_MPS - climb_onset_loss_m(BACKUP_CLIMB_MAX_MPS)) - (
+        2.0 * BACKUP_CLIMB_MPS - climb_onset_loss_m(BACKUP_CLIMB_MPS))
+    assert h_walled[40] - h_plain[40] > bound - 0.05  # 0.05 m: one step's sampling
+
+
 # ------------------------------------------------------------------ QP health
 
 

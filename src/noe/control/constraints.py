@@ -61,6 +61,12 @@ class OutputConstraints:
             np.concatenate([p.upper for p in parts]),
         )
 
+    def altitude_floors(self) -> tuple[np.ndarray, np.ndarray]:
+        """(step, lower): the rows that bound the altitude alone from below (coeffs [0, 0, 1, 0]: h_k ≥ lower,
+        m MSL) — the obstacles' floors, e.g. a wire's."""
+        alone = np.all(self.coeffs == (0.0, 0.0, 1.0, 0.0), axis=1) & (self.lower > -QP_INF)
+        return self.step[alone], self.lower[alone]
+
     def qp_rows(self, Y0: np.ndarray, S: np.ndarray, n_steps: int):
         """(A, lower, upper) of these rows in α, given Y₀ (N_P, 4) and S (N_P, 4, n_α)."""
         if np.any((self.step < 1) | (self.step > n_steps)):

@@ -257,12 +257,16 @@ class ClimbAwayLaw:
     with c the vertical share of the thrust direction at the present attitude and cyclic
     (≥ THRUST_TILT_MIN), all clipped to the control limits.  ``retarget(x, ref)`` (every
     update) raises h_hold — never lowers it — to ``agl_m`` above the highest terrain under
-    the vehicle and along its track and heading over the look-ahead, and to the highest
-    altitude of the reference over the same time (the reference carries the obstacles' floors).
+    the vehicle and along its track and heading over the look-ahead, to the highest
+    altitude of the reference over the same time, and to the highest obstacle floor over it
+    (``floors``: the update's output constraints, :meth:`OutputConstraints.altitude_floors` — a wire's
+    h_wire + margin; the reference alone does not carry it: near the vehicle it is capped at the
+    vehicle's own height + a reachable climb, so level flight 599 of the reliability campaign levelled
+    off 3 m under its wire in the backup and flew into it).
     h_hold starts at the altitude of engagement.  ``retarget`` also sets climb_now (:meth:`climb_rate_for`):
     ``climb`` (:data:`BACKUP_CLIMB_MPS`), raised to stay :data:`BACKUP_CLEAR_M` over the track ahead at the
-    ground speed, at most :data:`BACKUP_CLIMB_MAX_MPS`.  Without terrain the law levels off and holds
-    that altitude (plus the reference's)."""
+    ground speed and to reach each obstacle floor by its step, at most :data:`BACKUP_CLIMB_MAX_MPS`.
+    Without terrain the law levels off and holds that altitude (plus the reference's)."""
 
     def __init__(self, params: HelicopterParams, dt: float, terrain=None, *, climb_mps: float = BACKUP_CLIMB_MPS,
                  agl_m: float = BACKUP_AGL_M, lookahead_s: float = BACKUP_LOOKAHEAD_S):
@@ -275,7 +279,7 @@ class ClimbAwayLaw:
         self.psi_hold = math.nan
         self.speed_mps = math.nan
 
-    def engage(self, x: np.ndarray, ref=None) -> None:
+    def engage(self, x: np.ndarray, ref=None, floors=None) -> None:
         """Start the backup at state x (captures heading, speed and altitude; designs the gain)."""
         x = np.asarray(x, dtype=float)
         v_ned = velocity_ned(x)
@@ -287,7 +291,7 @@ class ClimbAwayLaw:
         self.psi_hold = psi
         self.h_hold = float(-x[State.D])
         self.engaged = True
-        self.retarget(x, ref)
+        self.retarget(x, ref, floors)
 
     def _terrain_ahead(self, x: np.ndarray):
         """(s, T, V): distances (m) along the track and heading over the look-ahead, the terrain there (m MSL;
@@ -309,10 +313,18 @@ class ClimbAwayLaw:
             return None
         return np.tile(s, len(dirs))[inside], np.asarray(self.terrain.elevation(pn[inside], pe[inside])), ground_speed
 
-    def safe_altitude(self, x: np.ndarray, ref=None, ahead=_UNSET) -> float:
+    def _floors_ahead(self, floors):
+        """(step, lower) of the obstacle floors within the look-ahead (``floors``: OutputConstraints or None)."""
+        if floors is None or not len(floors):
+            return np.zeros(0, dtype=int), np.zeros(0)
+        step, lower = floors.altitude_floors()
+        keep = step <= round(self.lookahead_s / self.dt)
+        return step[keep], lower[keep]
+
+    def safe_altitude(self, x: np.ndarray, ref=None, ahead=_UNSET, floors=None) -> float:
         """Altitude (m MSL) the law climbs to from x: agl_m above the terrain under and ahead, and
-        at least the reference's highest altitude over the look-ahead (NaN without either); ``ahead``:
-        :meth:`_terrain_ahead` of x if already computed."""
+        at least the reference's highest altitude and the highest obstacle floor (``floors``) over the
+        look-ahead (NaN without any); ``ahead``: :meth:`_terrain_ahead` of x if already computed."""
         out = -math.inf
         ahead = self._terrain_ahead(x) if ahead is _UNSET else ahead
         if ahead is not None:
@@ -322,29 +334,34 @@ class ClimbAwayLaw:
             h_ref = ref.outputs()[:k, 2]  # Output.H
             if h_ref.size:
                 out = max(out, float(np.max(h_ref)))
+        _, lower = self._floors_ahead(floors)
+        if lower.size:
+            out = max(out, float(np.max(lower)))
         return out if math.isfinite(out) else math.nan
 
-    def climb_rate_for(self, x: np.ndarray, ahead=_UNSET) -> float:
+    def climb_rate_for(self, x: np.ndarray, ahead=_UNSET, floors=None) -> float:
         """Climb rate (m/s) from x: :data:`BACKUP_CLIMB_MPS`, raised to keep :data:`BACKUP_CLEAR_M` over the
-        track ahead at the ground speed (max over s > 0 of (T(s) + clear − h) / (s / V)), at most
-        :data:`BACKUP_CLIMB_MAX_MPS`."""
+        track ahead at the ground speed (max over s > 0 of (T(s) + clear − h) / (s / V)) and to reach each
+        obstacle floor by its step k (max of (floor − h) / (k·dt)), at most :data:`BACKUP_CLIMB_MAX_MPS`."""
         ahead = self._terrain_ahead(x) if ahead is _UNSET else ahead
-        if ahead is None:
-            return self.climb_mps
-        s, ground, speed = ahead
-        far = s > 0.0
-        if speed <= 0.5 or not np.any(far):
-            return self.climb_mps
-        needed = float(np.max((ground[far] + BACKUP_CLEAR_M + float(x[State.D])) * speed / s[far]))
-        return min(max(needed, self.climb_mps), max(BACKUP_CLIMB_MAX_MPS, self.climb_mps))
+        needed = self.climb_mps
+        if ahead is not None:
+            s, ground, speed = ahead
+            far = s > 0.0
+            if speed > 0.5 and np.any(far):
+                needed = max(needed, float(np.max((ground[far] + BACKUP_CLEAR_M + float(x[State.D])) * speed / s[far])))
+        step, lower = self._floors_ahead(floors)
+        if step.size:
+            needed = max(needed, float(np.max((lower + float(x[State.D])) / (step * self.dt))))
+        return min(needed, max(BACKUP_CLIMB_MAX_MPS, self.climb_mps))
 
-    def retarget(self, x: np.ndarray, ref=None) -> None:
+    def retarget(self, x: np.ndarray, ref=None, floors=None) -> None:
         """Raise the held altitude to the safe altitude from x (never lower it); set the climb rate for x."""
         ahead = self._terrain_ahead(x)
-        target = self.safe_altitude(x, ref, ahead)
+        target = self.safe_altitude(x, ref, ahead, floors)
         if math.isfinite(target):
             self.h_hold = max(self.h_hold, target)
-        self.climb_now = self.climb_rate_for(x, ahead)
+        self.climb_now = self.climb_rate_for(x, ahead, floors)
 
     def control(self, x: np.ndarray, advance: bool = True) -> np.ndarray:
         """The backup's control (4,) at measured state x; ``advance``: it is the one flown this period (the
@@ -456,7 +473,7 @@ class Supervisor:
         return info
 
     def _backup_plan(self, x, info: UpdateInfo, detail: str, t0: float):
-        self.backup.retarget(x, self._ref)
+        self.backup.retarget(x, self._ref, self._extra)
         u = self.backup.control(x, advance=False)  # the record's plan; actuate() flies the law at each step
         out = UpdateInfo(status=UpdateStatus.FEEDBACK, qp_iterations=info.qp_iterations, qp_time_s=info.qp_time_s,
                          detail=detail)
@@ -483,7 +500,7 @@ class Supervisor:
 
     def step(self, x, ref, extra=None):
         t0 = time.perf_counter()
-        self._ref = ref
+        self._ref, self._extra = ref, extra
         if self.in_backup:
             if self._backup_updates * self.update_steps * self.dt < self.min_backup_s - 1e-9:
                 return self._backup_plan(x, UpdateInfo(status=UpdateStatus.FEEDBACK), "backup", t0)
@@ -507,7 +524,7 @@ class Supervisor:
             return plan, self._mark(info, "relinearised", f"relinearised after {first.status.value}: {first.detail}")
         self.in_backup = True
         self._backup_updates = 0
-        self.backup.engage(x, ref)
+        self.backup.engage(x, ref, extra)
         both = UpdateInfo(status=info.status, qp_iterations=first.qp_iterations + info.qp_iterations,
                           qp_time_s=first.qp_time_s + info.qp_time_s)
         return self._backup_plan(x, both, f"backup after {first.status.value}: {first.detail}; relinearised: "
