@@ -64,7 +64,8 @@ def test_goal_approach_closes_the_offset_as_the_square_of_the_distance_left():
         d = h.e[i]
         expected = d0 * (r / r0) ** (3.0 * k)
         fixed_l = d0 * math.exp(-k * (r0 - r) / ref.length_m)
-        assert d == pytest.approx(expected, rel=0.01), (r, d, expected)  # measured: within 0.1 %
+        assert d == pytest.approx(expected, rel=0.01), (r, d, expected)  # measured 0.02–0.34 %: the 0.25 m Euler steps
         assert abs(d - expected) < 0.5 * abs(fixed_l - expected)  # the fixed-L decay is not what was flown
     i_goal = int(np.argmin(abs(along - 600.0)))  # from r = 60 m on L = 20 m: exp(−k·60/20) of d(60) is left
+    # measured 1.2 % low: the Euler error grows as L shrinks (steps are 1/80 of L = 20 m)
     assert abs(h.e[i_goal]) == pytest.approx(d0 * (60.0 / r0) ** (3.0 * k) * math.exp(-k * 3.0), rel=0.05)

@@ -323,7 +323,8 @@ class SpeedAdaptation:
         if np.all(v >= self.nominal) and self.commanded >= self.nominal:
             if self.sight is None:
                 return None
-            h = self.sight.envelope(self.sight.hold_seen_trend(s, path.n, path.e, path.h), dt)
+            held = shaped_h if shaped is path else self.sight.hold_seen_trend(s, path.n, path.e, path.h)
+            h = self.sight.envelope(held, dt)  # without obstacles the path is the shaped one, held above
             if np.array_equal(h, path.h):
                 return None
             self.enveloped_updates += 1

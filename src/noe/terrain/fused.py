@@ -440,7 +440,7 @@ class SeenFloor(TerrainSurface):
         return self.fused.seen_at(n, e)
 
     def _drop(self, n, e):
-        return np.where(self.fused.seen_at(n, e), 0.0, UNSEEN_FLOOR_DROP_M)
+        return np.where(self.covers(n, e), 0.0, UNSEEN_FLOOR_DROP_M)
 
     def _elevation(self, n, e):
         return self.base._elevation(n, e) - self._drop(n, e)
