@@ -339,6 +339,13 @@ FLIGHT_SCAN_ELEVATION_MIN_DEG = -60.0
 """Lowest beam row of the flight's LIDAR (deg; the library default is −25°): at 6 m AGL the raster then
 reaches the ground from 3.5 m ahead, so the terrain under the vehicle is seen too (a −25° raster first
 meets it 13 m ahead and leaves the start cell unseen)."""
+FLIGHT_SCAN_ELEVATION_MAX_DEG = 45.0
+"""Highest beam row of the flight's LIDAR (deg above the nose; the library default is +5°): up a slope of angle γ at
+AGL a, a body-fixed raster whose top row is β sees the slope out to x = a / (tan γ − tan β) ahead, so with +5° the
+sight up a 37° slope at 6 m AGL ended 8.8 m ahead — less than one fused cell — and the cell under the vehicle went
+unseen at 3 m/s (São Tomé).  +45° keeps the slope in view up to the steepest slopes flown (45°: 37 m ahead at
++40°, the whole range on anything gentler than the top row).  The 16 rows then lie 6.6° apart, 1.6° with the 4-fold
+interlace."""
 FUSED_SPACING_M = 10.0
 """Node spacing (m) of the fused map (or [terrain] spacing_m when finer): on a 35° slope a return moved
 half a 25 m cell along a wrong slope is metres off; at 10 m the fused map under the track came within a
@@ -524,12 +531,14 @@ def sensed_map(truth_terrain, the_map, prior_sigma_m: float, spread_length_m, sp
 
 def lidar_truth_setup(truth_terrain, the_map, fused, floor=None, obstacles=(), sigma_pos_m=(0.0, 0.0), seed=0):
     """The closed loop's :class:`~noe.sim.closed_loop.TruthSetup` with the flight's LIDAR
-    (:data:`FLIGHT_SCAN_ELEVATION_MIN_DEG`) on the truth and its obstacles, fusing into ``fused``."""
+    (rows :data:`FLIGHT_SCAN_ELEVATION_MIN_DEG` … :data:`FLIGHT_SCAN_ELEVATION_MAX_DEG`) on the truth and its
+    obstacles, fusing into ``fused``."""
     from noe.sim.closed_loop import TruthSetup
     from noe.world.lidar import ScanningLidar, ScanPattern
 
     lidar = ScanningLidar(truth_terrain, list(obstacles),
-                          pattern=ScanPattern(elevation_min_deg=FLIGHT_SCAN_ELEVATION_MIN_DEG))
+                          pattern=ScanPattern(elevation_min_deg=FLIGHT_SCAN_ELEVATION_MIN_DEG,
+                                              elevation_max_deg=FLIGHT_SCAN_ELEVATION_MAX_DEG))
     return TruthSetup(truth_terrain, lidar=lidar, fused=fused, floor=floor, map=the_map,
                       sigma_pos_h_m=sigma_pos_m[0], sigma_pos_v_m=sigma_pos_m[1], seed=seed)
 

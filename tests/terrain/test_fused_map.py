@@ -79,13 +79,39 @@ def test_straight_pass_converges_to_the_truth_where_seen_and_keeps_the_prior_els
     far = unseen & (np.abs(e_nodes) > 400.0)
     assert np.max(np.abs(fused.elevation(n_nodes[far], e_nodes[far]) - prior.node_elevation[far])) < 1e-9
     assert np.allclose(fused.uncertainty(n_nodes[far], e_nodes[far]), prior_sigma_m(error), rtol=1e-12)
-    # The windowed spline refresh equals a full rebuild to far below the map's accuracy.
-    pts_n, pts_e = np.random.default_rng(2).uniform(-400, 3400, 4000), np.random.default_rng(3).uniform(-500, 500, 4000)
-    windowed = fused.elevation(pts_n, pts_e)
-    g_windowed = fused.gradient(pts_n, pts_e)
-    fused.rebuild()
-    assert np.max(np.abs(windowed - fused.elevation(pts_n, pts_e))) < 1e-5
-    assert np.max(np.abs(np.subtract(g_windowed, fused.gradient(pts_n, pts_e)))) < 1e-6
+
+
+def test_a_cell_is_bilinear_in_its_four_corners_and_no_other_node_moves_it():
+    """The surface in a seen cell is its corners' alone: an unseen node two nodes away, 74 m low (São Tomé route B's
+    prior + spread innovations 20 m ahead of the vehicle), leaves it exactly bilinear.  The interpolating bicubic
+    spline the map used before (``LocalGrid.surface``) moves the same cell's centre by metres."""
+    grid = LocalGrid(0.0, 0.0, 10.0, (20, 20))
+    fused = FusedElevationMap(Flat(100.0, bounds=(0, 190, 0, 190)), grid, 18.0)
+    corners = {(5, 5): 101.0, (6, 5): 108.0, (5, 6): 103.0, (6, 6): 111.0}  # a cell on a slope, seen
+    for (i, j), h in corners.items():
+        fused.height[i, j] = h
+        fused.count[i, j] = 1
+    fused.height[8, 5] = 100.0 - 74.0  # unseen, two nodes north
+    t, u = 0.3, 0.8
+    n, e = 50.0 + 10.0 * t, 50.0 + 10.0 * u
+    h00, h10, h01, h11 = corners[(5, 5)], corners[(6, 5)], corners[(5, 6)], corners[(6, 6)]
+    expect = (1 - t) * (1 - u) * h00 + t * (1 - u) * h10 + (1 - t) * u * h01 + t * u * h11
+    assert fused.seen_at(n, e)
+    assert fused.elevation(n, e) == pytest.approx(expect, abs=1e-12)
+    gn, ge = fused.gradient(n, e)
+    assert gn == pytest.approx(((1 - u) * (h10 - h00) + u * (h11 - h01)) / 10.0, abs=1e-12)
+    assert ge == pytest.approx(((1 - t) * (h01 - h00) + t * (h11 - h10)) / 10.0, abs=1e-12)
+    d = 1e-4  # and the gradient is the derivative of the elevation (central differences, inside the cell)
+    assert gn == pytest.approx((fused.elevation(n + d, e) - fused.elevation(n - d, e)) / (2 * d), abs=1e-7)
+    assert ge == pytest.approx((fused.elevation(n, e + d) - fused.elevation(n, e - d)) / (2 * d), abs=1e-7)
+    h, gn2, ge2 = fused.elevation_and_gradient(n, e)
+    assert (h, gn2, ge2) == (fused.elevation(n, e), gn, ge)
+    assert fused.elevation(55.0, 55.0) == pytest.approx(np.mean(list(corners.values())), abs=1e-12)
+    # What the spline makes of the same nodes: the unseen node alone moves the cell's centre by 1.5 m.
+    without = fused.height.copy()
+    without[8, 5] = 100.0
+    shift = grid.surface(fused.height).elevation(55.0, 55.0) - grid.surface(without).elevation(55.0, 55.0)
+    assert shift < -1.0
 
 
 def test_the_seen_floor_is_the_base_over_seen_cells_and_drops_away_elsewhere():

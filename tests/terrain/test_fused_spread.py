@@ -31,7 +31,7 @@ def test_spreading_carries_the_innovation_to_unseen_nodes_and_fades_far_away():
     pts = block(0, 100, 0, 100, 110.0)  # the truth is 10 m above the map here
     for m in (plain, spread):
         m.update(cloud_at(pts))
-    assert plain.elevation(120.0, 50.0) == pytest.approx(100.0, abs=0.5)  # unseen: the prior (but for the spline)
+    assert plain.elevation(120.0, 50.0) == pytest.approx(100.0, abs=1e-12)  # a cell of unseen corners: the prior
     assert plain.height[12, 5] == 100.0
     spread.refresh()  # lazy: spread at the first query after updates
     near, far = spread.height[12, 5], spread.height[40, 40]
@@ -85,11 +85,3 @@ def test_incremental_spreading_equals_spreading_the_whole_map_again():
     unseen = ~m.seen
     moved = np.abs(m.height - 100.0)[unseen]
     assert moved.max() > 1.0 and np.min(moved) < 1e-6  # it spread, and far nodes kept the prior
-    # The spline refreshed over one more scan's spread window equals one rebuilt whole (the windowed refresh's bound).
-    m.update(cloud_at(block(500.0, 540.0, 300.0, 360.0, 95.0)))
-    m.refresh()
-    pts_n, pts_e = rng.uniform(0.0, 960.0, 2000), rng.uniform(0.0, 600.0, 2000)
-    m2 = FusedElevationMap(prior, grid, 19.0, spread_length_m=120.0)
-    m2.height[...] = m.height
-    m2.rebuild()
-    assert np.max(np.abs(m.elevation(pts_n, pts_e) - m2.elevation(pts_n, pts_e))) < 1e-6

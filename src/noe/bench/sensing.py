@@ -9,7 +9,7 @@ the route of ``scenarios/mt_adams.toml``) for ``seconds`` of flight:
   reference, the speed adaptation and the MPC plan on (``noe fly --map-error dted0 --lidar``).
 
 Medians (ms) from the sensed flight's ``summary["truth"]``: one simulated scan's cast; an update's fusion
-(its scans, the spreading, the spline refresh); the whole update on board (fusion + reference + MPC
+(its scans, the spreading); the whole update on board (fusion + reference + MPC
 iteration) against the issue's budget :data:`UPDATE_BUDGET_MS`; and that with the period's five casts (the
 sensor's own work, simulated on the same core here).  The MPC iteration of both flights is given beside.
 """
@@ -65,7 +65,7 @@ def run_sensing(seconds: float = 60.0, speed_kts: float = SENSING_SPEED_KTS, see
 
 def _sensing_rows(s: dict) -> list[tuple[str, float | None]]:
     return [("one scan's ray cast (simulated sensor)", s["cast_ms_median"]),
-            ("fusion: the update's scans + spreading + spline", s["fusion_ms_median"]),
+            ("fusion: the update's scans + spreading", s["fusion_ms_median"]),
             ("MPC iteration, sensed flight", s["sensed_mpc_iteration_ms"]["median"]),
             ("MPC iteration, map-only flight", s["map_only_mpc_iteration_ms"]["median"]),
             ("whole update on board (fusion + reference + MPC)", s["update_ms_median"]),

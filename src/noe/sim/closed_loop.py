@@ -335,7 +335,7 @@ def truth_summary(result, setup: TruthSetup, plan_map, agl_m) -> dict:
 
     ``agl_m``: the AGL flown for (m; one number, or one per sample for a mission's legs).  Times (ms,
     medians, from ``result.sensing_ms``): ``lidar_scan_ms_median`` one simulated scan's cast; ``fusion_ms_median`` an
-    update's fusion (its scans + spreading + spline); ``update_ms_median`` the whole update on board
+    update's fusion (its scans + spreading); ``update_ms_median`` the whole update on board
     (fusion + reference + MPC iteration), ``update_with_cast_ms_median`` that + the period's casts (the
     sensor's simulation, done on the same core here)."""
     X = result.x
@@ -561,7 +561,7 @@ def run_closed_loop(
                         w0 = time.perf_counter()
                         for cloud in clouds:
                             fused.update(cloud, truth.sigma_pos_h_m, truth.sigma_pos_v_m)
-                        fused.refresh()  # spread + spline now (else lazily at the reference's first query): timed
+                        fused.refresh()  # the spreading now (else lazily at the reference's first query): timed
                         clouds.clear()
                         fuse_now = 1e3 * (time.perf_counter() - w0)
                         fuse_ms.append(fuse_now)

@@ -4,7 +4,8 @@
   map = the same tile block-averaged to DTED0 spacing (``[terrain] map_reduce = 10``, 30″);
   2 km routes up the steepest relief (:data:`SAO_TOME_ROUTES`: the two 2 km windows of largest mean
   slope, found with a 21-post moving average of |∇z| on the tile, flown uphill along their mean
-  gradient) at 10, 20, 30 kts, LIDAR on and off.
+  gradient) at 10, 20, 30 kts, LIDAR on (world seeds :data:`SAO_TOME_SEEDS`: the LIDAR's dropouts and range
+  noise) and off (one flight each: nothing in it is random).
 * **Mt. Adams**: ``scenarios/mt_adams.toml`` (3.6 km down the south flank) with
   ``map_error = "dted0"``, seeds ``MT_ADAMS_SEEDS``, 10 and 20 kts, LIDAR on and off.
 
@@ -29,6 +30,7 @@ SAO_TOME_ROUTES = (("sao-tome-A", 0.3008, 6.5317, 134.0), ("sao-tome-B", 0.3250,
 """(name, centre lat, lon (deg), uphill azimuth (deg from north)): mean slope 0.67 and 0.65 over 2 km."""
 ROUTE_M = 2000.0
 SAO_TOME_SPEEDS = (10.0, 20.0, 30.0)
+SAO_TOME_SEEDS = (0, 1, 2, 3)
 MT_ADAMS_SEEDS = tuple(range(1, 21))
 MT_ADAMS_SPEEDS = (10.0, 20.0)
 TARGET_CLEARANCE_M = 3.0
@@ -57,10 +59,10 @@ def cases(quick: bool = False, seeds=MT_ADAMS_SEEDS):
     for name, lat, lon, az in routes:
         start, goal = _endpoints(lat, lon, az)
         for v in (SAO_TOME_SPEEDS[:1] if quick else SAO_TOME_SPEEDS):
-            for lidar in (False, True):
+            for lidar, seed in [(False, 0)] + [(True, s) for s in (SAO_TOME_SEEDS[:1] if quick else SAO_TOME_SEEDS)]:
                 doc = {"terrain": {"dem": [dem], "map_reduce": 10, "lidar": lidar},
-                       "route": {"start": list(start), "goal": list(goal), "speed_kts": v}}
-                out.append(("sao-tome", name, v, 0, lidar, doc, None))
+                       "route": {"start": list(start), "goal": list(goal), "speed_kts": v}, "world": {"seed": seed}}
+                out.append(("sao-tome", name, v, seed, lidar, doc, None))
     adams = Path(__file__).resolve().parents[3] / "scenarios" / "mt_adams.toml"
     for seed in (seeds[:1] if quick else seeds):
         for v in MT_ADAMS_SPEEDS[:1] if quick else MT_ADAMS_SPEEDS:
@@ -138,7 +140,7 @@ def report(rows: list[dict], wall_s: float, note: str) -> str:
                          f"{_fmt(mean('update_cast_ms'))} |")
         lines += ["", "Means over the group's flights, up to where each ended; 'fused RMS seen': fused map − truth "
                   "under the flown track where the LIDAR has seen it; 'update on board': the median "
-                  "MPC update with the LIDAR — that update's fusion (its five scans, the spreading, the spline) + "
+                  "MPC update with the LIDAR — that update's fusion (its five scans and the spreading) + "
                   "the reference + the MPC iteration; '+ casts': with the period's five simulated ray casts "
                   "(the sensor's work, on the same core here).", ""]
     lines += ["## Every flight", "", "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]

@@ -30,14 +30,17 @@ shares the navigation error, as a robot-centric map does).  Returns are
 filtered by the point cloud's ``kind`` (terrain only by default): a real
 cloud needs ground / obstacle segmentation first.
 
-The surface: the bicubic spline (:class:`~noe.terrain.spline.BicubicGrid`)
-through ĥ, elevation and exact gradient as every TerrainSurface.  After an
-update only the coefficients within m = :data:`REFRESH_MARGIN` nodes of the
-changed box are recomputed, from the values within 2m nodes of it (a node's
-influence on the spline's coefficients decays as (2 − √3)^k = 0.268^k: the
-coefficients left alone, ≥ m nodes from the change, are off by ≤ 0.268^12 ≈
-1.4·10⁻⁷ of it, and the window's cut ends move the kept ones by as little);
-the refresh is lazy — done at the first query after updates.
+The surface: bilinear in the node heights within each grid cell, with its exact
+(piecewise constant per cell) gradient.  A cell's surface depends on its four
+corners alone, so a cell whose corners have all fused returns (:meth:`~FusedElevationMap.seen_at`)
+is the sensor's terrain, whatever the unseen nodes around it hold.  An
+interpolating bicubic spline, which this map used before, mixes every node in with
+weights falling as (2 − √3)^k = 0.268^k per node: on São Tomé route B (20 kts) an unseen
+node 20 m ahead, 74 m below the truth (the prior + spread innovations), put the spline
+5.9 m below the truth at the vehicle in a seen cell whose corners were within 2 m of it,
+and the vehicle followed it into the slope.  The price is a gradient that jumps at cell
+edges (10 m apart in a flight): the MPC's floor rows and the reference see a polyline
+terrain, within a few decimetres of the smooth one where the relief is seen.
 :meth:`FusedElevationMap.uncertainty` gives σ = √P (bilinear in P) for a
 floor raised by k σ where the map is unseen.
 """
@@ -50,13 +53,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from noe.errors import ConfigError, TerrainError
-from noe.terrain.spline import uniform_spline_coefficients
 from noe.terrain.surface import TerrainSurface
 from noe.terrain.truth import LocalGrid, map_error_model
-
-REFRESH_MARGIN = 12
-"""Nodes beyond the changed window whose values feed the windowed spline refresh (module docstring)."""
-
 
 SPREAD_BLOCK_PER_L = 4.0
 """The innovation spreading works on blocks of about L / this (m): the weights exp(−r²/L²) vary little across one."""
@@ -150,9 +148,7 @@ class FusedElevationMap(TerrainSurface):
         self.height = self._prior_height.copy()  # ĥ per node, m MSL
         self.variance = self._prior_variance.copy()  # P per node, m²
         self.count = np.zeros(grid.shape, dtype=np.int64)  # returns fused per node
-        self._surface = grid.surface(self.height, frame=getattr(prior, "frame", None), description="fused map")
-        self._coef = self._surface._grid.coef  # updated in place by the windowed refresh
-        self._dirty: list[int] | None = None  # [i0, i1, j0, j1] nodes changed since the last refresh
+        self.frame = getattr(prior, "frame", None)
         self._bounds = grid.bounds
         self._lattice = None if spread_length_m is None else _SpreadLattice.for_grid(grid, self.spread_length_m)
         self._spread_box: list[int] | None = None  # [i0, i1, j0, j1] nodes fused since the last spread
@@ -165,8 +161,6 @@ class FusedElevationMap(TerrainSurface):
             self.height[...] = self._prior_height
             self.variance[...] = self._prior_variance
             self.count[...] = 0
-            self.rebuild()
-        self._dirty = None
         self._spread_box = None
         if self._lattice is not None:
             self._lattice.clear()
@@ -178,31 +172,45 @@ class FusedElevationMap(TerrainSurface):
     def bounds(self):
         return self._bounds
 
+    def _cell(self, n, e):
+        """(i, j, t, u): the grid cell [i, i+1] × [j, j+1] holding each point and the point's fractions
+        t, u ∈ [0, 1] across it (north, east); the grid's last row / column of nodes closes the last cell."""
+        g = self.grid
+        x = (n - g.n0_m) / g.spacing_m
+        y = (e - g.e0_m) / g.spacing_m
+        i = np.clip(np.floor(x).astype(np.intp), 0, g.shape[0] - 2)
+        j = np.clip(np.floor(y).astype(np.intp), 0, g.shape[1] - 2)
+        return i, j, x - i, y - j
+
+    @staticmethod
+    def _bilinear(v, i, j, t, u):
+        return ((1 - t) * (1 - u) * v[i, j] + t * (1 - u) * v[i + 1, j] + (1 - t) * u * v[i, j + 1]
+                + t * u * v[i + 1, j + 1])
+
     def _elevation(self, n, e):
         self.refresh()
-        return self._surface._elevation(n, e)
+        return self._bilinear(self.height, *self._cell(n, e))
 
     def _gradient(self, n, e):
         self.refresh()
-        return self._surface._gradient(n, e)
+        return self._slope(*self._cell(n, e))
+
+    def _slope(self, i, j, t, u):
+        """(dh/dn, dh/de) of the bilinear surface in the cells (i, j) at fractions (t, u): exact."""
+        h, s = self.height, self.grid.spacing_m
+        d_n = ((1 - u) * (h[i + 1, j] - h[i, j]) + u * (h[i + 1, j + 1] - h[i, j + 1])) / s
+        d_e = ((1 - t) * (h[i, j + 1] - h[i, j]) + t * (h[i + 1, j + 1] - h[i + 1, j])) / s
+        return d_n, d_e
 
     def _elevation_and_gradient(self, n, e):
         self.refresh()
-        return self._surface._elevation_and_gradient(n, e)
+        cell = self._cell(n, e)
+        return (self._bilinear(self.height, *cell), *self._slope(*cell))
 
     def uncertainty(self, n, e):
         """1σ (m) of the fused elevation at local (n, e) (m): √ of the nodes' variance, bilinear."""
         n, e, shape = self._checked(n, e)
-        g = self.grid
-        x = (n - g.n0_m) / g.spacing_m
-        y = (e - g.e0_m) / g.spacing_m
-        i = np.minimum(x.astype(np.intp), g.shape[0] - 2)
-        j = np.minimum(y.astype(np.intp), g.shape[1] - 2)
-        t, u = x - i, y - j
-        p = self.variance
-        v = ((1 - t) * (1 - u) * p[i, j] + t * (1 - u) * p[i + 1, j] + (1 - t) * u * p[i, j + 1]
-             + t * u * p[i + 1, j + 1])
-        s = np.sqrt(v)
+        s = np.sqrt(self._bilinear(self.variance, *self._cell(n, e)))
         return float(s[0]) if shape is None else s.reshape(shape)
 
     @property
@@ -213,13 +221,11 @@ class FusedElevationMap(TerrainSurface):
     def seen_at(self, n, e) -> np.ndarray:
         """True at local (n, e) (m) when all four nodes of its grid cell have fused a return (bool array).
 
-        Not the nearest node alone: the map between nodes is a spline through them, so next to an unseen
-        node it is pulled toward that node's prior (on São Tomé route A, map 30–90 m off, points whose
+        Not the nearest node alone: the map in a cell is bilinear in its four corners, so with one of them
+        unseen it is pulled toward that node's prior (on São Tomé route A, map 30–90 m off, points whose
         nearest node was seen lay 15–30 m below the truth at the seen edge).  Points outside the grid take
         its edge cell (the flight's fused grid covers the whole truth box, so none are)."""
-        g = self.grid
-        i = np.clip(np.floor((np.asarray(n) - g.n0_m) / g.spacing_m).astype(np.intp), 0, g.shape[0] - 2)
-        j = np.clip(np.floor((np.asarray(e) - g.e0_m) / g.spacing_m).astype(np.intp), 0, g.shape[1] - 2)
+        i, j, _, _ = self._cell(np.asarray(n, dtype=np.float64), np.asarray(e, dtype=np.float64))
         c = self.count
         return (c[i, j] > 0) & (c[i + 1, j] > 0) & (c[i, j + 1] > 0) & (c[i + 1, j + 1] > 0)
 
@@ -241,8 +247,8 @@ class FusedElevationMap(TerrainSurface):
             self.scans_fused += 1
             return FusionInfo(0, off, 0)
         p, d, sr, i, j = p[on], d[on], sr[on], i[on], j[on]
-        # Slope of the map as of its last refresh (no refresh forced: this scan's cells are not in it yet).
-        gn, ge = self._surface._gradient(np.clip(p[:, 0], *self._bounds[:2]), np.clip(p[:, 1], *self._bounds[2:]))
+        # Slope of the map before this scan (the innovations spread since the last refresh not yet applied).
+        gn, ge = self._slope(*self._cell(np.clip(p[:, 0], *self._bounds[:2]), np.clip(p[:, 1], *self._bounds[2:])))
         node_n, node_e = g.n0_m + i * g.spacing_m, g.e0_m + j * g.spacing_m
         z = -p[:, 2] - gn * (p[:, 0] - node_n) - ge * (p[:, 1] - node_e)
         a = d[:, 2] + gn * d[:, 0] + ge * d[:, 1]
@@ -267,7 +273,6 @@ class FusedElevationMap(TerrainSurface):
         hit = cells
         ii, jj = hit // g.shape[1], hit % g.shape[1]
         box = [int(ii.min()), int(ii.max()), int(jj.min()), int(jj.max())]
-        self._mark_dirty(box)
         if self._lattice is not None:
             self._spread_box = _union(self._spread_box, box)
         return FusionInfo(int(on.sum()), off, int(hit.size))
@@ -285,8 +290,7 @@ class FusedElevationMap(TerrainSurface):
         Incremental and exact: only the blocks holding nodes fused since the last spread are re-summed,
         the filter is re-run where their sums reach (its radius, 3σ), and only the nodes interpolated
         from those outputs are recomputed — the same numbers as spreading the whole map again
-        (:meth:`_spread_blocks` over the whole lattice; tested).  The spline is then refreshed over
-        that window only (:meth:`refresh`).
+        (:meth:`_spread_blocks` over the whole lattice; tested).
         """
         box, self._spread_box = self._spread_box, None
         if box is None:
@@ -332,39 +336,12 @@ class FusedElevationMap(TerrainSurface):
         den_u = map_coordinates(lat.den_f, at, order=1, mode="nearest")
         height = self.height[win]
         height[unseen] = self._prior_height[win][unseen] + num_u / (den_u + lat.peak)
-        self._mark_dirty([ni0, ni1, nj0, nj1])
-
-    def _mark_dirty(self, box) -> None:
-        """Nodes [i0, i1, j0, j1] (inclusive) changed: the spline refresh covers them."""
-        self._dirty = _union(self._dirty, box)
 
     def refresh(self) -> None:
-        """Bring the spline up to date with the node heights (the changed window only; module docstring)."""
+        """Apply the innovations spread pending since the last updates (:meth:`spread`); the surface reads the
+        node heights directly, so nothing else is deferred."""
         if self._spread_box is not None:
             self.spread()
-        if self._dirty is None:
-            return
-        i0, i1, j0, j1 = self._dirty
-        self._dirty = None
-        rows, cols = self.grid.shape
-        m = REFRESH_MARGIN
-        # Values from 2m nodes about the change; coefficients kept up to m nodes about it (each m from a cut).
-        r0, r1 = max(i0 - 2 * m, 0), min(i1 + 2 * m, rows - 1)
-        c0, c1 = max(j0 - 2 * m, 0), min(j1 + 2 * m, cols - 1)
-        if r1 - r0 < 3 or c1 - c0 < 3:  # pragma: no cover - grids are >= 4 × 4 and margins wide
-            r0, r1, c0, c1 = 0, rows - 1, 0, cols - 1
-        window = uniform_spline_coefficients(self.height[r0 : r1 + 1, c0 : c1 + 1])
-        # Window coefficient k ↔ global coefficient r0 + k; keep those at least m nodes from a cut edge.
-        k0 = 0 if r0 == 0 else m
-        k1 = window.shape[0] if r1 == rows - 1 else window.shape[0] - m
-        l0 = 0 if c0 == 0 else m
-        l1 = window.shape[1] if c1 == cols - 1 else window.shape[1] - m
-        self._coef[r0 + k0 : r0 + k1, c0 + l0 : c0 + l1] = window[k0:k1, l0:l1]
-
-    def rebuild(self) -> None:
-        """Recompute the whole spline from the node heights (the reference the windowed refresh is tested against)."""
-        self._dirty = None
-        self._coef[...] = uniform_spline_coefficients(self.height)
 
 
 class RaisedFloor(TerrainSurface):
