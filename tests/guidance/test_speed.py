@@ -11,7 +11,9 @@ from noe.errors import ConfigError
 from noe.guidance.reference import RouteLineReference
 from noe.guidance.speed import SpeedAdaptation, SpeedLimits
 from noe.sim import Route, run_closed_loop
+from noe.sim.closed_loop import initial_state
 from noe.terrain.synthetic import Flat, Ramp
+from noe.vehicle import HelicopterParams, velocity_ned
 
 KTS = 0.514444
 BOUNDS = (-2000.0, 6000.0, -2000.0, 2000.0)
@@ -204,3 +206,46 @@ def test_a_sample_not_to_be_reached_sooner_is_reached_no_sooner():
     assert _arrival_times(s, v)[120] >= 8.5 * (1 - 1e-3)
     assert np.all(np.diff(v[:121]) <= 1e-12)  # only slowing on the way there, at ≤ decel_mps2
     assert sp.adapt(h, h, 0.05, 0.5, not_before=[(120, 8.5)]) is not None
+
+
+def test_entry_speed_is_the_slope_limit_reached_by_the_backward_pass():
+    """On a slope from the start the entry is the climb (descent) limit w / tan γ, reached over the first sample's
+    segment (sample 0 carries no slope of its own): √(v_lim² + 2 a_d ds₀); 100 m before a slope the backward
+    pass from it, capped at V; on level ground the nominal speed."""
+    V = 45 * KTS
+    for deg, rate in ((31.0, 10.0), (-31.0, 8.0)):
+        terrain = Ramp(math.radians(deg), 0.0, 0.0, level_m=-100.0, bounds=BOUNDS)
+        h = horizon(terrain, V)
+        ds0 = math.hypot(h.n[1] - h.n[0], h.e[1] - h.e[0])
+        v_lim = rate / math.tan(math.radians(abs(deg)))
+        assert SpeedAdaptation(terrain, V).entry_speed_mps(h) == pytest.approx(
+            math.sqrt(v_lim**2 + 2 * 1.5 * ds0), rel=1e-12)
+    terrain = Ramp(math.radians(50.0), 0.0, 0.0, level_m=100.0, bounds=BOUNDS)
+    h = horizon(terrain, V)
+    v_lim = 10.0 / math.tan(math.radians(50.0))
+    entry = SpeedAdaptation(terrain, V).entry_speed_mps(h)  # the kink lies inside a segment: up to 2 samples late
+    late = 2 * V * 0.05
+    assert math.sqrt(v_lim**2 + 2 * 1.5 * 100.0) - 1e-9 <= entry <= math.sqrt(v_lim**2 + 2 * 1.5 * (100.0 + late))
+    flat = Flat(0.0, bounds=BOUNDS)
+    assert SpeedAdaptation(flat, V).entry_speed_mps(horizon(flat, V)) == V
+
+
+@pytest.mark.parametrize("slope_deg, clearance_old, clearance_new", [(40.0, -0.53, 3.59), (31.0, 1.80, 3.60)])
+def test_a_level_entry_onto_a_slope_starts_at_the_entry_speed(slope_deg, clearance_old, clearance_new):
+    """45 kts level onto a 31° / 40° slope from the start: entered at the nominal speed the climb rate must step
+    by V·tan γ = 14 / 19 m/s, beyond the 13 m/s at which the entry error reaches the 6 m AGL (measured: 1.80 m
+    least clearance on 31°, a collision on 40°); entered at the entry speed (the slope's climb limit) the step is
+    10 m/s and 3.6 m of clearance stay (the figures of the flights as run, ±0.2 m)."""
+    terrain = Ramp(math.radians(slope_deg), 0.0, 0.0, level_m=-100.0, bounds=BOUNDS)
+    V = 45 * KTS
+    route = Route((0.0, 0.0), (300.0, 0.0), V)
+    new = run_closed_loop(terrain, route, MPCConfig(), supervise=True, speed=SpeedAdaptation(terrain, V))
+    entry = new.summary["speed_adaptation"]["entry_speed_mps"]
+    assert entry < 10.0 / math.tan(math.radians(slope_deg)) + 0.2
+    v0 = velocity_ned(new.x[0])
+    assert math.hypot(v0[0], v0[1]) == pytest.approx(entry, rel=1e-9) and abs(v0[2]) < 1e-9  # level, at that speed
+    assert new.status.ok and new.summary["min_clearance_m"] == pytest.approx(clearance_new, abs=0.2)
+    x0, _ = initial_state(terrain, route, HelicopterParams())  # the nominal-speed entry, as before
+    old = run_closed_loop(terrain, route, MPCConfig(), supervise=True, speed=SpeedAdaptation(terrain, V), x0=x0)
+    assert old.summary["min_clearance_m"] == pytest.approx(clearance_old, abs=0.2)
+    assert new.summary["min_clearance_m"] > old.summary["min_clearance_m"] + 1.5

@@ -72,6 +72,16 @@ takes at least T to get there (:meth:`SpeedAdaptation.arrival_cap_mps`, a bisect
 form); the passes above then make the capped profile reachable, which only arrives later.  When the
 nominal speed already takes T, nothing changes; when even ``min_speed_mps`` arrives too soon the cap
 is that floor.
+
+**Entry** (:meth:`SpeedAdaptation.entry_speed_mps`; the closed loop's start when a flight has the
+adaptation).  A flight enters at the speed the profile would have brought it in at along its path: the
+climb and descent limits of the reference drawn from the start, made reachable by the backward pass (no
+sight cap: nothing has been scanned yet), and the commanded speed starts there.  Entering at the nominal
+speed instead put the vehicle at a vertical speed its own limits forbid from t = 0: 45 kts level onto a
+31° slope asks for a 14 m/s step in climb rate (the entry error reaches 6 m at 13 m/s), and trimmed on the
+path it was beyond the truth vehicle's envelope (on-path campaign flight 896: no steady flight at 25.8 m/s
+on that climb); 16 of the level campaign's 18 collisions came within 1.1 s of such entries.  Where the
+limits do not bind at the start the entry is the nominal speed, bit for bit.
 """
 
 from __future__ import annotations
@@ -263,6 +273,38 @@ class SpeedAdaptation:
             lo, hi = (mid, hi) if duration(mid) >= not_before_s else (lo, mid)
         return lo
 
+    def _slope_limits(self, s: np.ndarray, shaped_h: np.ndarray) -> np.ndarray:
+        """v_lim (m/s) at the samples (arc length s, m): the nominal speed capped by the climb and descent rates
+        on the slope of the altitude reference ``shaped_h`` (m) of the segment ending at each sample."""
+        lim, ds = self.limits, np.diff(s)
+        slope = np.zeros_like(s)
+        ok = ds > 1e-9
+        slope[1:][ok] = np.diff(shaped_h)[ok] / ds[ok]
+        v = np.full(len(s), self.nominal)
+        up, down = slope > 0, slope < 0
+        v[up] = np.minimum(v[up], lim.climb_mps / slope[up])
+        v[down] = np.minimum(v[down], lim.descent_mps / -slope[down])
+        return v
+
+    def _slow_ahead(self, v: np.ndarray, ds: np.ndarray) -> np.ndarray:
+        """The backward pass, in place: v(s) ≤ √(v(s')² + 2 a_d (s' − s)), so a slowdown starts ahead of its limit."""
+        for i in range(len(v) - 2, -1, -1):
+            v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * self.limits.decel_mps2 * ds[i]))
+        return v
+
+    def entry_speed_mps(self, path: ReferenceHorizon) -> float:
+        """The speed (m/s) at which a flight enters at the start of ``path`` (the reference as drawn from the start):
+        the climb and descent limits of the path made reachable by the backward pass — the speed the profile would
+        have brought it in at, had it arrived along the path (module docstring, "Entry")."""
+        s = arc_length(path.n, path.e)
+        v = self._slow_ahead(self._slope_limits(s, path.h), np.diff(s))
+        return float(max(v[0], self.limits.min_speed_mps))
+
+    def start_at(self, speed_mps: float) -> None:
+        """Enter at ``speed_mps`` (m/s; :meth:`entry_speed_mps`): the speed commanded now, restored from there."""
+        self.commanded = float(speed_mps)
+        self.min_commanded = min(self.min_commanded, self.commanded)
+
     def profile(self, path: ReferenceHorizon, shaped_h: np.ndarray,
                 not_before: tuple = ()) -> tuple[np.ndarray, np.ndarray]:
         """(s, v): arc length along the path's samples (m) and the speed profile there (m/s); ``not_before``:
@@ -270,13 +312,7 @@ class SpeedAdaptation:
         lim = self.limits
         s = arc_length(path.n, path.e)
         ds = np.diff(s)
-        slope = np.zeros_like(s)
-        ok = ds > 1e-9
-        slope[1:][ok] = np.diff(shaped_h)[ok] / ds[ok]  # slope of the segment ending at each sample
-        v = np.full(len(s), self.nominal)
-        up, down = slope > 0, slope < 0
-        v[up] = np.minimum(v[up], lim.climb_mps / slope[up])
-        v[down] = np.minimum(v[down], lim.descent_mps / -slope[down])
+        v = self._slope_limits(s, shaped_h)
         if self.sight is not None:
             cap = self.sight.speed_cap_mps(self.sight.seen_distance_m(s, path.n, path.e), lim.climb_mps)
             if cap < self.nominal:
@@ -288,8 +324,7 @@ class SpeedAdaptation:
         v = np.maximum(v, lim.min_speed_mps)
         if self.commanded >= self.nominal and np.all(v >= self.nominal):
             return s, v  # nothing binds: the nominal speed throughout (the passes below would give the same)
-        for i in range(len(s) - 2, -1, -1):  # decelerate ahead of time
-            v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * lim.decel_mps2 * ds[i]))
+        self._slow_ahead(v, ds)
         v[0] = self.commanded  # from the speed commanded now: never a step in speed
         for i in range(1, len(s)):  # restore no faster than accel_mps2, slow down no harder than decel_mps2
             lo = math.sqrt(max(v[i - 1] ** 2 - 2.0 * lim.decel_mps2 * ds[i - 1], 0.0))

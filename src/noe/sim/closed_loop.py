@@ -87,9 +87,9 @@ class Route:
         return math.atan2(self.goal_ne[1] - self.start_ne[1], self.goal_ne[0] - self.start_ne[0])
 
 
-def initial_state(terrain: TerrainSurface, route: Route, params: HelicopterParams):
-    """Trimmed level flight at the nominal speed toward the goal, at AGL over the start."""
-    x0, u_trim = trim_forward(route.speed_mps, route.heading_rad, params)
+def initial_state(terrain: TerrainSurface, route: Route, params: HelicopterParams, speed_mps: float | None = None):
+    """Trimmed level flight at the nominal speed (or ``speed_mps``, m/s) toward the goal, at AGL over the start."""
+    x0, u_trim = trim_forward(route.speed_mps if speed_mps is None else speed_mps, route.heading_rad, params)
     x0 = np.array(x0, dtype=float)
     n, e = route.start_ne
     x0[State.N], x0[State.E] = n, e
@@ -120,16 +120,17 @@ PATH_START_S = 1.0
 
 
 def path_start(terrain: TerrainSurface, route: Route, params: HelicopterParams, reference,
-               dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Trim ``(x, u)`` for the "on_path" start: straight flight at the horizontal nominal speed V along the
-    route's heading, climbing at γ = atan(Δh / (V·t₁)), Δh the rise of the reference's altitude over its first
-    t₁ = PATH_START_S seconds (so the airspeed is V / cos γ), at AGL over the start.  Raises ConfigError
-    (from the trim) when that climb cannot be trimmed."""
+               dt: float, speed_mps: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Trim ``(x, u)`` for the "on_path" start: straight flight at the horizontal nominal speed V (or
+    ``speed_mps``, m/s) along the route's heading, climbing at γ = atan(Δh / (V·t₁)), Δh the rise of the
+    reference's altitude over its first t₁ = PATH_START_S seconds (drawn at V), so the airspeed is v / cos γ,
+    at AGL over the start.  Raises ConfigError (from the trim) when that climb cannot be trimmed."""
     n = max(1, int(round(PATH_START_S / dt)))
     sample = (reference.sample(route.start_ne, n, dt, route.heading_rad) if accepts_course(reference)
               else reference.sample(route.start_ne, n, dt))
     gamma = math.atan2(float(sample.h[n] - sample.h[0]), route.speed_mps * n * dt)
-    x0, u0 = trim_forward(route.speed_mps / math.cos(gamma), route.heading_rad, params, climb_angle_rad=gamma)
+    v = route.speed_mps if speed_mps is None else speed_mps
+    x0, u0 = trim_forward(v / math.cos(gamma), route.heading_rad, params, climb_angle_rad=gamma)
     x0 = np.array(x0, dtype=float)
     x0[State.N], x0[State.E] = route.start_ne
     x0[State.D] = -(float(terrain.elevation(*route.start_ne)) + route.agl_m)
@@ -473,8 +474,17 @@ def run_closed_loop(
     reference = reference or RouteLineReference(terrain, route.start_ne, route.goal_ne, route.speed_mps, route.agl_m)
     wants_course = accepts_course(reference)  # turn-limited references start from the vehicle's course
     u_start = u_trim
+    entry_mps = None  # the nominal speed
+    if x0 is None and speed is not None:  # enter at the speed the adaptation allows there (noe.guidance.speed "Entry")
+        drawn = (reference.sample(route.start_ne, controller.n_steps, dt, route.heading_rad) if wants_course
+                 else reference.sample(route.start_ne, controller.n_steps, dt))
+        entry_mps = speed.entry_speed_mps(drawn)
+        if entry_mps >= route.speed_mps:
+            entry_mps = None
     if x0 is None and entry == "on_path":
-        x, u_start = path_start(met, route, params, reference, dt)
+        x, u_start = path_start(met, route, params, reference, dt, entry_mps)
+    elif x0 is None and entry_mps is not None:
+        x, u_start = initial_state(met, route, params, entry_mps)
     start_note = None
     truth_plant = hasattr(plant, "trim_at")  # a TruthPlant: its own trim, actuators with state
     own_trim = plant_start == "own_trim" and x0 is None and truth_plant
@@ -498,6 +508,8 @@ def run_closed_loop(
         obstacles.reset()
     if speed is not None:
         speed.reset()
+        if entry_mps is not None:
+            speed.start_at(entry_mps)
     if navigation is not None:
         navigation.reset(0.0, x)
     if own_trim and hasattr(controller, "settle_disturbance"):
@@ -652,7 +664,8 @@ def run_closed_loop(
                                          "commands": [float(v) for v in u_start], "note": start_note}
     if speed is not None:
         result.summary["speed_adaptation"] = {"updates_slowed": speed.adapted_updates,
-                                              "min_speed_mps": speed.min_commanded}
+                                              "min_speed_mps": speed.min_commanded,
+                                              "entry_speed_mps": route.speed_mps if entry_mps is None else entry_mps}
         if speed.sight is not None:
             result.summary["speed_adaptation"]["updates_sight_limited"] = speed.sight_limited_updates
     if navigation is not None:
