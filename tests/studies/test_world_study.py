@@ -151,3 +151,22 @@ def test_quick_run_writes_targets_tables_and_figures(tmp_path):
     assert est["calm"] == "" and 0.0 < float(est["moderate"]) < 1.0
     # part 4: the outage flight reports its horizontal error during the outage
     assert re.search(r"GNSS off from 20 to 30 s", text)
+
+
+def test_climb_entry_bound_is_the_closed_form_on_a_rising_plane():
+    """W.entry_bound_m(climb_to=T) on a plane rising at γ: ideal actuators, e = b t − (T − g) t²/2 (b = v tanγ;
+    max b²/(2(T − g)) at t = b/(T − g)); a pure rate limit r from g, e = b t − r t³/6 (max at √(2b/r))."""
+    import math
+
+    from noe.terrain import Ramp
+
+    g, v, gam, top = 9.80665, 15.0, math.radians(30.0), 3.5 * 9.80665
+    ramp, b = Ramp(gam, 0.0, 0.0), v * math.tan(gam)
+    e, t = W.entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, climb_to=top)
+    assert e == pytest.approx(b * b / (2 * (top - g)), rel=1e-5) and t == pytest.approx(b / (top - g), abs=1e-3)
+    r = 2 * g  # the presets' rate: 2 g/s; the max comes at 0.94 s, before the thrust tops out at 1.25 s
+    tm = math.sqrt(2 * b / r)
+    e, t = W.entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, rate=r, climb_to=top)
+    assert tm < (top - g) / r and e == pytest.approx(b * tm - r * tm ** 3 / 6, rel=1e-4)
+    flat, _ = W.entry_bound_m(Ramp(-gam, 0.0, 0.0), (0.0, 0.0), 0.0, v, g, climb_to=top)
+    assert flat <= 0.0  # falling terrain asks for no climb: the vehicle only rises above its target

@@ -71,7 +71,7 @@ transient (the level entry onto the descending slope, flown with the truth's rat
 
 def entry_bound_m(terrain, start_ne, heading_rad: float, speed_mps: float, thrust0: float, *, tau_s: float = 0.0,
                   rate: float = math.inf, delay_s: float = 0.0, g: float | None = None, seconds: float = 3.0,
-                  h: float = 0.001) -> tuple[float, float]:
+                  h: float = 0.001, climb_to: float | None = None) -> tuple[float, float]:
     """(least max AGL error (m), its time (s)) any controller can have from a trimmed *level* entry.
 
     The vehicle starts at its AGL target over ``terrain`` at ``start_ne`` (m), flying level along
@@ -82,7 +82,12 @@ def entry_bound_m(terrain, start_ne, heading_rad: float, speed_mps: float, thrus
     e(t) = (T(start) − T(path at v·t)) − drop(t), drop'' = g − thrust; its maximum over ``seconds`` is a floor
     under the flight's max |AGL error| (tilting the thrust adds a little downward acceleration only once the
     body has rotated, which this leaves out).  Ideal actuators (τ = 0, no rate limit, no delay) on a plane
-    descending at γ: e = v tanγ t − g t²/2, max (v tanγ)²/(2g)."""
+    descending at γ: e = v tanγ t − g t²/2, max (v tanγ)²/(2g).
+
+    ``climb_to`` (m/s²): the mirror for a rising terrain — the thrust commanded to this (the vehicle's most) at
+    t = 0, e(t) = (T(path) − T(start)) − rise(t), rise'' = thrust − g, the error *below* the target; where
+    its maximum reaches the AGL target, no controller keeps this entry off the ground (a lighter bound than the
+    flight's: the body's rotation, the speed it loses and a truth vehicle's lower thrust are left out)."""
     from noe.vehicle.kernels import NU
     from noe.world.sensors import G_MPS2
     from noe.world.truth import actuator_substep
@@ -90,7 +95,7 @@ def entry_bound_m(terrain, start_ne, heading_rad: float, speed_mps: float, thrus
     g = G_MPS2 if g is None else float(g)
     tau, r = np.full(NU, float(tau_s)), np.full(NU, float(rate))
     u = np.full(NU, float(thrust0))
-    cut = np.zeros(NU)
+    command = np.zeros(NU) if climb_to is None else np.full(NU, float(climb_to))
     steps = int(round(seconds / h))
     t = np.arange(1, steps + 1) * h
     thrust = np.empty(steps)
@@ -98,7 +103,7 @@ def entry_bound_m(terrain, start_ne, heading_rad: float, speed_mps: float, thrus
         if (k + 1) * h <= delay_s + 1e-12:  # the old command still acts
             thrust[k] = thrust0
             continue
-        u, mean = actuator_substep(u, cut, h, tau, r)
+        u, mean = actuator_substep(u, command, h, tau, r)
         thrust[k] = mean[0]
     a = g - thrust  # down (m/s²), each step's mean
     vz = np.cumsum(a) * h  # down (m/s) at each step's end
@@ -107,28 +112,35 @@ def entry_bound_m(terrain, start_ne, heading_rad: float, speed_mps: float, thrus
     n = start_ne[0] + s * math.cos(heading_rad)
     e = start_ne[1] + s * math.sin(heading_rad)
     fall = float(terrain.elevation(start_ne[0], start_ne[1])) - np.asarray(terrain.elevation(n, e), dtype=float)
-    err = fall - drop
+    err = fall - drop if climb_to is None else drop - fall  # above the target falling, below it climbing
     k = int(np.argmax(err))
     return float(err[k]), float(t[k])
 
 
-def scenario_entry_bound_m(speed_kts: float, dt: float = 0.05) -> tuple[float, float]:
-    """:func:`entry_bound_m` for :data:`SCENARIO`'s level entry at ``speed_kts`` with the presets' thrust
-    actuator (noe.world.truth.preset_actuators) and the model vehicle's level trim thrust at that speed."""
-    from noe.mission import prepare_flight
-    from noe.scenario import load_scenario
-    from noe.units import KNOT_MPS
+def flight_entry_bound_m(prepared, dt: float = 0.05, climb: bool = False) -> tuple[float, float]:
+    """:func:`entry_bound_m` for a prepared flight's (``noe.mission.prepare_flight``) level entry at its nominal
+    speed, with the presets' thrust actuator (noe.world.truth.preset_actuators) from the model vehicle's level
+    trim thrust there: cutting the thrust (``climb`` False) or commanding the model's most (``climb``: the
+    bound under a rising terrain; a truth vehicle drawn heavier has less, so the bound is a floor)."""
     from noe.vehicle import Control, HelicopterParams, trim_forward
     from noe.world.truth import preset_actuators
 
-    prepared = prepare_flight(load_scenario(SCENARIO))
-    route = prepared.route
-    speed = float(speed_kts) * KNOT_MPS
-    _, u_trim = trim_forward(speed, route.heading_rad, HelicopterParams())
+    route, params = prepared.route, HelicopterParams()
+    _, u_trim = trim_forward(route.speed_mps, route.heading_rad, params)
     act = preset_actuators(dt)
-    return entry_bound_m(prepared.terrain, route.start_ne, route.heading_rad, speed,
+    return entry_bound_m(prepared.terrain, route.start_ne, route.heading_rad, route.speed_mps,
                          float(u_trim[Control.T_MR]), tau_s=act["actuator_tau_s"][Control.T_MR],
-                         rate=act["rate_limit"][Control.T_MR], delay_s=act["delay_s"])
+                         rate=act["rate_limit"][Control.T_MR], delay_s=act["delay_s"],
+                         climb_to=params.thrust_max_g * params.g if climb else None)
+
+
+def scenario_entry_bound_m(speed_kts: float, dt: float = 0.05) -> tuple[float, float]:
+    """:func:`flight_entry_bound_m` for :data:`SCENARIO`'s level entry at ``speed_kts``."""
+    from noe.mission import prepare_flight
+    from noe.scenario import load_scenario, with_overrides
+
+    return flight_entry_bound_m(prepare_flight(with_overrides(load_scenario(SCENARIO),
+                                                              route={"speed_kts": float(speed_kts)})), dt)
 
 
 # ------------------------------------------------------------------------------------------- one flight
