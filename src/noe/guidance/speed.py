@@ -78,10 +78,11 @@ adaptation).  A flight enters at the speed the profile would have brought it in 
 climb and descent limits of the reference drawn from the start, made reachable by the backward pass (no
 sight cap: nothing has been scanned yet), and the commanded speed starts there.  Entering at the nominal
 speed instead put the vehicle at a vertical speed its own limits forbid from t = 0: 45 kts level onto a
-31° slope asks for a 14 m/s step in climb rate (the entry error reaches 6 m at 13 m/s), and trimmed on the
-path it was beyond the truth vehicle's envelope (on-path campaign flight 896: no steady flight at 25.8 m/s
-on that climb); 16 of the level campaign's 18 collisions came within 1.1 s of such entries.  Where the
-limits do not bind at the start the entry is the nominal speed, bit for bit.
+40° slope asks for a 19 m/s step in climb rate (the entry error reaches 6 m at 13 m/s; the test flies it
+into the slope), and trimmed on the path it was beyond the truth vehicle's envelope (on-path campaign
+flight 896: no steady flight at 25.8 m/s on that climb; it reaches now).  Where the limits do not bind at
+the start the entry is the nominal speed, bit for bit.  The limits are the model vehicle's: behind the
+world presets' thrust rate limit a level entry loses more (docs/campaigns.md, the entry bound).
 """
 
 from __future__ import annotations
