@@ -24,6 +24,7 @@ speed_kts = [25.0, 40.0]
     (["--timeout-s", "0"], SPEC, ["--timeout-s must be a positive"]),
     (["--scheduler", "localhost"], SPEC, ["tcp://HOST:8786"]),
     (["--only", "2"], SPEC, ["--only 2 is outside", "0…1"]),
+    (["--keep-flights", "--force"], SPEC, ["--keep-flights keeps", "give one of them"]),
     ([], SPEC.replace("[25.0, 40.0]", "[25.0, 'fast']"), ["[vary.route] speed_kts", "number"]),
     ([], "[campaign\n", ["not valid TOML"]),
     ([], SPEC + "\n[vary.mpc]\nhorizon_s = [40.0]\n", ["[vary.mpc] horizon_s = 40", "out of range"]),

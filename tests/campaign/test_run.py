@@ -189,3 +189,41 @@ def test_temp_files_of_a_killed_write_are_removed_on_resume(tmp_path):
     stale.write_bytes(b"half a file")
     with CampaignFolder(out, spec) as folder:
         assert not stale.exists() and folder.finished() == set()
+
+
+def test_a_folder_flown_by_other_flight_code_is_not_resumed_without_a_flag(tmp_path):
+    """campaign.json records the flight code's fingerprint; a restart of other code with finished flights and
+    flights left is refused before anything is written (--keep-flights keeps them and records both codes,
+    --force discards them); a folder with nothing left to fly is only merged; the table names its codes."""
+    from noe.studies.common import flight_code_fingerprint
+
+    spec = load_spec(_spec(tmp_path))
+    out = tmp_path / "camp"
+    row, _ = fly_only(spec, 1, tmp_path / "one", timeout_s=600.0)
+    with CampaignFolder(out, spec) as folder:
+        folder.write_row(row)
+    manifest = out / "campaign.json"
+    doc = json.loads(manifest.read_text())
+    assert doc["codes"] == [flight_code_fingerprint()]
+    doc["codes"] = ["0123456789ab"]  # as if an older version of the code had flown flight 1
+    manifest.write_text(json.dumps(doc))
+    before = sorted(p.name for p in out.rglob("*")), manifest.read_text()
+    with pytest.raises(ConfigError, match="other noe flight code .*0123456789ab.*--keep-flights"):
+        run_campaign(spec, out, workers=1, quiet=True)
+    assert (sorted(p.name for p in out.rglob("*")), manifest.read_text()) == before  # nothing written
+    with CampaignFolder(out, spec, keep_flights=True) as folder:
+        folder.check_code(7)  # kept: no refusal
+        folder.record_code()
+        assert folder.finished() == {1}
+        table = folder.merge()
+    assert json.loads(manifest.read_text())["codes"] == ["0123456789ab", flight_code_fingerprint()]
+    meta = pq.read_schema(table).metadata
+    assert json.loads(meta[b"noe.codes"]) == ["0123456789ab", flight_code_fingerprint()]
+    assert _same(_rows(table)[1], row)
+    doc["codes"] = ["0123456789ab"]
+    manifest.write_text(json.dumps(doc))
+    with CampaignFolder(out, spec) as folder:
+        folder.check_code(0)  # nothing left to fly: no mixing, no refusal
+    with CampaignFolder(out, spec, force=True) as folder:  # --force: the old code's flights go
+        assert folder.finished() == set()
+    assert json.loads(manifest.read_text())["codes"] == [flight_code_fingerprint()]

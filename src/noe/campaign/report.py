@@ -160,8 +160,11 @@ def report_markdown(table_path: str | Path, spec_path: str | None = None) -> str
     ok = sum(r["ok"] for r in rows)
     coll = sum(bool(r["collision"]) for r in rows)
     nonfinite = sum(bool(r["non_finite"]) for r in rows)
+    codes = json.loads(meta.get("noe.codes", "[]"))
+    code = ("flight code " + codes[0] if len(codes) == 1 else "flight code not recorded" if not codes else
+            f"flown by {len(codes)} versions of the flight code: {', '.join(codes)}")
     lines += [f"{len(rows)} of {n_total} flights in the table (spec digest {meta.get('noe.spec_digest', '?')[:12]}, "
-              f"noe {meta.get('noe.version', '?')}).", "",
+              f"noe {meta.get('noe.version', '?')}, {code}).", "",
               f"- reached the goal: {_rate(ok, len(rows))} (Wilson 95 % interval in brackets)",
               f"- collisions (ground or obstacle): {_rate(coll, len(rows))}",
               f"- errors (an exception) and timeouts: {statuses.get('error', 0)} and {statuses.get('timeout', 0)}",

@@ -8,6 +8,13 @@ driver takes them ``as_completed``.  Only the driver writes: each row goes to
 file and an unfinished one is nothing.  A restart with the same spec skips the indices that have a
 part; ``flights.parquet`` is the parts merged (at the end of every run).
 
+Resume and the flight code: campaign.json records the fingerprint of the flight code that flies into the
+folder (``codes``: :func:`noe.studies.common.flight_code_fingerprint`, every .py of src/noe but the CLI,
+benchmarks, plots and studies), and the merged table carries the list (``noe.codes``).  A restart whose
+code is not among them, with finished flights and flights left to fly, is refused — one table would mix
+two versions of the code — unless ``keep_flights`` (``--keep-flights``: keep them, fly the rest, the new
+fingerprint appended) or ``force`` (discard them).  A folder with nothing left to fly is merged as it is.
+
 Timeouts (``timeout_s`` of wall time per flight): checked by the flight itself after every MPC update
 (status ``timeout``); a flight that stops returning to the loop (a hang in compiled code) is found by a
 watchdog polling what each worker executes, cancelled and its worker restarted, after
@@ -38,6 +45,7 @@ import pyarrow.parquet as pq
 from noe import __version__
 from noe.campaign.spec import Spec, flight
 from noe.errors import ConfigError
+from noe.studies.common import flight_code_fingerprint
 
 RUN_FORMAT = "noe-campaign-run/1"
 TABLE_FORMAT = "noe-campaign/1"
@@ -270,10 +278,12 @@ def _write_table_atomic(table: pa.Table, path: Path) -> None:
 class CampaignFolder:
     """``<out>``: campaign.json (the spec's digest), spec.toml, parts/, flights.parquet, report.md; locked."""
 
-    def __init__(self, out: str | os.PathLike, spec: Spec, *, force: bool = False):
+    def __init__(self, out: str | os.PathLike, spec: Spec, *, force: bool = False, keep_flights: bool = False):
         self.out, self.spec = Path(out), spec
         self.parts = self.out / "parts"
         self.schema = schema(spec)
+        self.code = flight_code_fingerprint()
+        self.keep_flights = keep_flights
         self._check(force)
 
     def _check(self, force: bool) -> None:
@@ -299,6 +309,25 @@ class CampaignFolder:
                                       f"(digest {str(doc.get('spec_digest'))[:12]}, this spec's "
                                       f"{self.spec.digest[:12]}): resuming would mix them; choose another --out, "
                                       f"or --force to discard its flights")
+            elif self.code not in doc.get("codes", []) and not self.keep_flights:
+                self.stale_code = doc.get("codes") or ["(not recorded)"]
+        self._force = force
+
+    stale_code: list[str] | None = None
+    """The flight-code fingerprints of the folder's flights when this code is not among them (else None)."""
+
+    def check_code(self, todo: int) -> None:
+        """Refuse to fly ``todo`` more flights into a folder flown by other flight code (module docstring,
+        "Resume"), unless ``keep_flights``; a folder with nothing left to fly is only merged."""
+        if self.stale_code is None or todo == 0:
+            return
+        n = len(self.finished())
+        if n:
+            raise ConfigError(
+                f"--out {str(self.out)!r} holds {n} flights flown by other noe flight code (fingerprint "
+                f"{', '.join(self.stale_code)}; this code's {self.code}): resuming would mix two versions of the "
+                f"code in one table. Choose another --out, --keep-flights to keep them and fly the other "
+                f"{todo} with this code (recorded in campaign.json), or --force to discard them")
 
     def __enter__(self) -> "CampaignFolder":
         self.out.mkdir(parents=True, exist_ok=True)
@@ -310,7 +339,9 @@ class CampaignFolder:
             raise ConfigError(f"another campaign is running into {str(self.out)!r}: wait for it, or choose another "
                               f"--out") from None
         manifest = self.out / "campaign.json"
-        if manifest.exists() and json.loads(manifest.read_text()).get("spec_digest") != self.spec.digest:
+        stale = self.stale_code is not None and self._force  # --force on a folder of other flight code
+        if manifest.exists() and (stale or json.loads(manifest.read_text()).get("spec_digest") != self.spec.digest):
+            self.stale_code = None
             for name in OUR_FILES[:-1]:  # --force (checked above): only our own files go
                 p = self.out / name
                 if p.is_dir():
@@ -324,13 +355,24 @@ class CampaignFolder:
         if not manifest.exists():
             doc = {"format": RUN_FORMAT, "name": self.spec.name, "spec_digest": self.spec.digest,
                    "spec_path": self.spec.path, "n_flights": self.spec.n_flights, "noe_version": __version__,
-                   "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")}
+                   "codes": [self.code], "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")}
             if self.spec.path:
                 shutil.copyfile(self.spec.path, self.out / "spec.toml")
-            tmp = manifest.with_name(".campaign.json.tmp")
-            tmp.write_text(json.dumps(doc, indent=1) + "\n")
-            os.replace(tmp, manifest)
+            self._write_manifest(doc)
         return self
+
+    def _write_manifest(self, doc: dict) -> None:
+        manifest = self.out / "campaign.json"
+        tmp = manifest.with_name(".campaign.json.tmp")
+        tmp.write_text(json.dumps(doc, indent=1) + "\n")
+        os.replace(tmp, manifest)
+
+    def record_code(self) -> None:
+        """Add this code's fingerprint to campaign.json's ``codes`` (it is about to fly into the folder)."""
+        doc = json.loads((self.out / "campaign.json").read_text())
+        if self.code not in doc.get("codes", []):
+            doc["codes"] = [*doc.get("codes", []), self.code]
+            self._write_manifest(doc)
 
     def __exit__(self, *exc) -> None:
         self._lock.close()
@@ -350,8 +392,11 @@ class CampaignFolder:
         _write_table_atomic(pa.Table.from_pylist([row], schema=self.schema), self.part_path(row["index"]))
 
     def merge(self) -> Path:
-        """flights.parquet: every part, by index (written atomically)."""
-        return merge_parts(self.out, self.schema)
+        """flights.parquet: every part, by index (written atomically); its metadata names the flight code
+        fingerprints campaign.json records (``noe.codes``)."""
+        codes = json.loads((self.out / "campaign.json").read_text()).get("codes", [])
+        return merge_parts(self.out, self.schema.with_metadata({**self.schema.metadata,
+                                                                b"noe.codes": json.dumps(codes).encode()}))
 
 
 def merge_parts(out: str | os.PathLike, table_schema: pa.Schema | None = None) -> Path:
@@ -495,7 +540,8 @@ def _fmt_s(s: float) -> str:
 
 
 def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int | None = None, scheduler: str | None = None,
-                 timeout_s: float = 600.0, force: bool = False, quiet: bool = False) -> CampaignRun:
+                 timeout_s: float = 600.0, force: bool = False, quiet: bool = False,
+                 keep_flights: bool = False) -> CampaignRun:
     """Fly every unfinished flight of ``spec`` into ``out`` (see the module doc); the merged table at the end."""
     if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
         raise ConfigError(f"--timeout-s must be a positive number of seconds, got {timeout_s!r}")
@@ -503,9 +549,12 @@ def run_campaign(spec: Spec, out: str | os.PathLike, *, workers: int | None = No
         check_scheduler(scheduler)
     if workers is not None and workers < 1:
         raise ConfigError(f"--dask-workers must be at least 1, got {workers}")
-    with CampaignFolder(out, spec, force=force) as folder:
+    with CampaignFolder(out, spec, force=force, keep_flights=keep_flights) as folder:
         done = folder.finished()
         todo = [i for i in range(spec.n_flights) if i not in done]
+        folder.check_code(len(todo))
+        if todo:
+            folder.record_code()
         progress = _Progress(spec.name, spec.n_flights, len(done), quiet)
         try:
             if todo:

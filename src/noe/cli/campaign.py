@@ -24,11 +24,14 @@ from noe.errors import ConfigError
 @click.option("--force", is_flag=True,
               help="Discard the flights of a campaign folder made by another spec (only noe's files; never "
                    "yours); with --only, replace the run folder as noe fly --force does.")
+@click.option("--keep-flights", is_flag=True,
+              help="Resume a campaign folder whose flights other noe flight code flew: keep them and fly the rest "
+                   "with this code (both fingerprints recorded in campaign.json and the table).")
 @click.option("--report-only", is_flag=True,
               help="Fly nothing: merge the finished flights of the campaign folder and write report.md and "
                    "report.html (e.g. of a campaign stopped part-way).")
 @click.option("--quiet", is_flag=True, help="No progress output.")
-def campaign(spec_path, out_dir, dask_workers, scheduler, timeout_s, only, force, report_only, quiet):
+def campaign(spec_path, out_dir, dask_workers, scheduler, timeout_s, only, force, keep_flights, report_only, quiet):
     """Fly every flight of SPEC.toml (docs/campaigns.md); a restart with the same command resumes."""
     from noe.campaign.spec import describe, load_spec
 
@@ -66,7 +69,9 @@ def campaign(spec_path, out_dir, dask_workers, scheduler, timeout_s, only, force
         check_scheduler(scheduler)
     if not quiet:
         click.echo(describe(spec), err=True)
+    if keep_flights and force:
+        raise ConfigError("--keep-flights keeps a folder's flights and --force discards them: give one of them")
     run = run_campaign(spec, out, workers=dask_workers, scheduler=scheduler, timeout_s=timeout_s, force=force,
-                       quiet=quiet)
+                       quiet=quiet, keep_flights=keep_flights)
     report, page = write_report(out, spec_path), write_report_html(out, spec_path)
     click.echo(f"flown {run.flown}, already finished {run.skipped}; table: {run.table}; report: {report}, {page}")

@@ -298,6 +298,15 @@ def code_fingerprint(exclude: tuple[str, ...] = STUDY_CODE_EXCLUDE) -> str:
     return h.hexdigest()[:12]
 
 
+FLIGHT_CODE_EXCLUDE = ("cli", "bench", "plots", "studies")
+"""Packages of src/noe whose code does not change what a flight does (the robustness grid's cache, campaign folders)."""
+
+
+def flight_code_fingerprint() -> str:
+    """sha256 (12 hex) of the flight code: every .py under src/noe but the CLI, benchmarks, plots and studies."""
+    return code_fingerprint(FLIGHT_CODE_EXCLUDE)
+
+
 def cache_dir(out_dir: Path, name: str, quick: bool) -> Path:
     """Where a study's finished flights live (resumable sweeps; not part of the report), one folder
     per version of the flight code: a study re-run after a code change flies again instead of

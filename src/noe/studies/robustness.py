@@ -443,12 +443,7 @@ def steepest_lines(count: int = 3, length_m: float = RAINIER_LINE_M, radius_m: f
 # ------------------------------------------------------------------------ one flight
 
 
-FLIGHT_CODE_EXCLUDE = ("cli", "bench", "plots", "studies")
-
-
-def code_fingerprint() -> str:
-    """sha256 (12 hex) of the flight code: every .py under src/noe but the CLI, benchmarks, plots and studies."""
-    return common.code_fingerprint(FLIGHT_CODE_EXCLUDE)
+code_fingerprint = common.flight_code_fingerprint
 
 
 def mpc_overrides(cfg, overrides: dict):
