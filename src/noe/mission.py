@@ -328,7 +328,27 @@ def _speed_adaptation(scenario: Scenario, terrain, route: Route, sight=None):
     from noe.guidance.speed import SpeedAdaptation, SpeedLimits
 
     return SpeedAdaptation(terrain, route.speed_mps, SpeedLimits(climb_mps=g.climb_rate_mps,
-                                                                 descent_mps=g.descent_rate_mps), sight=sight)
+                                                                 descent_mps=g.descent_rate_mps), sight=sight,
+                           entry_actuator=_entry_actuator(scenario, route))
+
+
+def _entry_actuator(scenario: Scenario, route: Route):
+    """The rotor a level entry climbs through (:class:`noe.guidance.speed.EntryActuator`): in a world preset other
+    than calm, the presets' nominal thrust actuator (noe.world.truth.preset_actuators) from the model's level trim
+    at the nominal speed, the entry loss held to half the AGL; None under the calm preset (the model's ideal
+    thrust, with or without wind: noe.world.truth.world_preset) and the JSBSim plant (its own rotor)."""
+    if scenario.world.preset == "calm" or scenario.sim.plant.startswith("jsbsim:"):
+        return None
+    from noe.guidance.speed import EntryActuator
+    from noe.vehicle import Control, HelicopterParams, trim_forward
+    from noe.world.truth import preset_actuators
+
+    params = HelicopterParams()
+    act = preset_actuators(mpc_config_from(scenario).dt)
+    _, u_trim = trim_forward(route.speed_mps, route.heading_rad, params)
+    return EntryActuator(thrust0=float(u_trim[Control.T_MR]), thrust_max=params.thrust_max_g * params.g,
+                         tau_s=act["actuator_tau_s"][Control.T_MR], rate=act["rate_limit"][Control.T_MR],
+                         delay_s=act["delay_s"], loss_max_m=0.5 * route.agl_m)
 
 
 PRIOR_SIGMA_MIN_M = 0.5

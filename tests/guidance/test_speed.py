@@ -249,3 +249,23 @@ def test_a_level_entry_onto_a_slope_starts_at_the_entry_speed(slope_deg, clearan
     old = run_closed_loop(terrain, route, MPCConfig(), supervise=True, speed=SpeedAdaptation(terrain, V), x0=x0)
     assert old.summary["min_clearance_m"] == pytest.approx(clearance_old, abs=0.2)
     assert new.summary["min_clearance_m"] > old.summary["min_clearance_m"] + 1.5
+
+
+def test_a_level_entry_behind_a_rate_limited_rotor_is_slowed_to_its_loss_limit():
+    """EntryActuator on a 30° plane from the start, a pure thrust rate limit r (no lag, no delay): entering level at
+    v the climb bound is (2/3)·√(2/r)·(v tanγ)^1.5 (tests/studies: the closed form of entry_bound_m), so the
+    largest speed with a loss of L is v = (1.5 L √(r/2))^(2/3) / tanγ — 10.1 m/s for L = 3 m, r = 2 g/s, below the
+    slope's climb limit (17.4 m/s).  On the path, or without the actuator, the climb limit alone."""
+    from noe.guidance.speed import EntryActuator
+
+    g, gam, V = 9.80665, math.radians(30.0), 45 * KTS
+    terrain = Ramp(gam, 0.0, 0.0, level_m=-100.0, bounds=BOUNDS)
+    act = EntryActuator(thrust0=g, thrust_max=3.5 * g, tau_s=0.0, rate=2 * g, delay_s=0.0, loss_max_m=3.0)
+    sp = SpeedAdaptation(terrain, V, entry_actuator=act)
+    h = horizon(terrain, V)
+    expect = (1.5 * 3.0 * math.sqrt(2 * g / 2)) ** (2 / 3) / math.tan(gam)
+    entry = sp.entry_speed_mps(h, level=True)
+    assert entry == pytest.approx(expect, rel=2e-3)
+    assert act.loss_m(terrain, (0.0, 0.0), 0.0, entry) <= 3.0 < act.loss_m(terrain, (0.0, 0.0), 0.0, entry * 1.01)
+    climb_limit = SpeedAdaptation(terrain, V).entry_speed_mps(h)
+    assert sp.entry_speed_mps(h, level=False) == climb_limit > 17.0

@@ -81,8 +81,13 @@ speed instead put the vehicle at a vertical speed its own limits forbid from t =
 40° slope asks for a 19 m/s step in climb rate (the entry error reaches 6 m at 13 m/s; the test flies it
 into the slope), and trimmed on the path it was beyond the truth vehicle's envelope (on-path campaign
 flight 896: no steady flight at 25.8 m/s on that climb; it reaches now).  Where the limits do not bind at
-the start the entry is the nominal speed, bit for bit.  The limits are the model vehicle's: behind the
-world presets' thrust rate limit a level entry loses more (docs/campaigns.md, the entry bound).
+the start the entry is the nominal speed, bit for bit.  The limits are the model vehicle's: behind a
+rate-limited rotor a level entry loses more.  So with an :class:`EntryActuator` (the world presets' rotor,
+``noe.mission``) a level entry is also no faster than the largest speed whose entry loss — the least max AGL
+error any thrust history reaches through that actuator, climbing and sinking
+(:func:`noe.world.truth.entry_bound_m`, over the planning map) — is ``loss_max_m`` (half the AGL); a bisection
+on the speed.  Reliability campaign, level entries: 13 of 18 collisions had a loss of 6.1–11.2 m at their
+nominal speed, beyond the 6 m AGL for any controller (docs/campaigns.md).
 """
 
 from __future__ import annotations
@@ -111,6 +116,32 @@ class SpeedLimits:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"speed adaptation {name} must be a positive number, got {v!r}")
+
+
+@dataclass(frozen=True)
+class EntryActuator:
+    """The main-rotor thrust's response a level entry must climb (or sink) through (module docstring,
+    "Entry"): from ``thrust0`` (m/s², the level trim) toward ``thrust_max`` or 0 through a first-order lag
+    ``tau_s`` (s), a rate limit ``rate`` (m/s³) and a transport delay ``delay_s`` (s) — the vehicle's nominal
+    rotor figures (:func:`noe.world.truth.preset_actuators`), not a drawn truth vehicle's; ``loss_max_m``: the
+    least AGL loss (m) an ideal controller would still see that the entry may ask for."""
+
+    thrust0: float
+    thrust_max: float
+    tau_s: float
+    rate: float
+    delay_s: float
+    loss_max_m: float
+
+    def loss_m(self, terrain, start_ne, heading_rad: float, speed_mps: float) -> float:
+        """The least max AGL error (m) any controller has entering level at ``speed_mps`` (m/s) over ``terrain``
+        (:func:`noe.world.truth.entry_bound_m`, climbing and sinking; 2 s at 10 ms steps, exact for the actuator)."""
+        from noe.world.truth import entry_bound_m
+
+        kw = dict(tau_s=self.tau_s, rate=self.rate, delay_s=self.delay_s, seconds=2.0, h=0.01)
+        up, _ = entry_bound_m(terrain, start_ne, heading_rad, speed_mps, self.thrust0, climb_to=self.thrust_max, **kw)
+        down, _ = entry_bound_m(terrain, start_ne, heading_rad, speed_mps, self.thrust0, **kw)
+        return max(up, down)
 
 
 PUSH_MPS2 = None
@@ -233,13 +264,14 @@ class SpeedAdaptation:
     """Re-times the reference horizon to a speed profile the vehicle can follow (module docstring)."""
 
     def __init__(self, terrain, nominal_mps: float, limits: SpeedLimits | None = None,
-                 sight: SightLimit | None = None):
+                 sight: SightLimit | None = None, entry_actuator: EntryActuator | None = None):
         if not (nominal_mps > 0 and math.isfinite(nominal_mps)):
             raise ConfigError(f"nominal speed must be a positive number of m/s, got {nominal_mps!r}")
         self.terrain = terrain
         self.nominal = float(nominal_mps)
         self.limits = limits or SpeedLimits()
         self.sight = sight
+        self.entry_actuator = entry_actuator
         self.reset()
 
     def reset(self) -> None:
@@ -293,13 +325,30 @@ class SpeedAdaptation:
             v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * self.limits.decel_mps2 * ds[i]))
         return v
 
-    def entry_speed_mps(self, path: ReferenceHorizon) -> float:
+    def entry_speed_mps(self, path: ReferenceHorizon, level: bool = False) -> float:
         """The speed (m/s) at which a flight enters at the start of ``path`` (the reference as drawn from the start):
         the climb and descent limits of the path made reachable by the backward pass — the speed the profile would
-        have brought it in at, had it arrived along the path (module docstring, "Entry")."""
+        have brought it in at, had it arrived along it — and, for a ``level`` entry with an ``entry_actuator``, no
+        faster than the speed whose entry loss behind that actuator is ``loss_max_m`` (module docstring, "Entry")."""
         s = arc_length(path.n, path.e)
-        v = self._slow_ahead(self._slope_limits(s, path.h), np.diff(s))
-        return float(max(v[0], self.limits.min_speed_mps))
+        v = float(max(self._slow_ahead(self._slope_limits(s, path.h), np.diff(s))[0], self.limits.min_speed_mps))
+        act = self.entry_actuator
+        if not level or act is None:
+            return v
+        start, heading = (float(path.n[0]), float(path.e[0])), float(path.psi[0])
+
+        def loss(speed: float) -> float:
+            return act.loss_m(self.terrain, start, heading, speed)
+
+        if loss(v) <= act.loss_max_m:
+            return v
+        lo, hi = self.limits.min_speed_mps, v  # the loss grows with the speed: bisect for the largest that keeps it
+        if loss(lo) > act.loss_max_m:
+            return lo
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if loss(mid) <= act.loss_max_m else (lo, mid)
+        return lo
 
     def start_at(self, speed_mps: float) -> None:
         """Enter at ``speed_mps`` (m/s; :meth:`entry_speed_mps`): the speed commanded now, restored from there."""

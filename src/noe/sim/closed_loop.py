@@ -478,7 +478,7 @@ def run_closed_loop(
     if x0 is None and speed is not None:  # enter at the speed the adaptation allows there (noe.guidance.speed "Entry")
         drawn = (reference.sample(route.start_ne, controller.n_steps, dt, route.heading_rad) if wants_course
                  else reference.sample(route.start_ne, controller.n_steps, dt))
-        entry_mps = speed.entry_speed_mps(drawn)
+        entry_mps = speed.entry_speed_mps(drawn, level=entry == "level")
         if entry_mps >= route.speed_mps:
             entry_mps = None
     if x0 is None and entry == "on_path":

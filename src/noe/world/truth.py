@@ -520,6 +520,52 @@ class TruthPlant:
         return x
 
 
+def entry_bound_m(terrain, start_ne, heading_rad: float, speed_mps: float, thrust0: float, *, tau_s: float = 0.0,
+                  rate: float = math.inf, delay_s: float = 0.0, g: float | None = None, seconds: float = 3.0,
+                  h: float = 0.001, climb_to: float | None = None) -> tuple[float, float]:
+    """(least max AGL error (m), its time (s)) any controller can have from a trimmed *level* entry.
+
+    The vehicle starts at its AGL target over ``terrain`` at ``start_ne`` (m), flying level along
+    ``heading_rad`` at ``speed_mps`` with main-rotor thrust ``thrust0`` (m/s², ≈ g at trim).  The fastest it
+    can follow a falling terrain is to cut the thrust to zero at t = 0: the cut reaches the rotor after
+    ``delay_s`` through the truth actuator (``u̇ = clip((0 − u)/τ, ±rate)``: noe.world.truth.actuator_substep,
+    τ = ``tau_s``), attitude level, horizontal speed held.  The AGL error is then at least
+    e(t) = (T(start) − T(path at v·t)) − drop(t), drop'' = g − thrust; its maximum over ``seconds`` is a floor
+    under the flight's max |AGL error| (tilting the thrust adds a little downward acceleration only once the
+    body has rotated, which this leaves out).  Ideal actuators (τ = 0, no rate limit, no delay) on a plane
+    descending at γ: e = v tanγ t − g t²/2, max (v tanγ)²/(2g).
+
+    ``climb_to`` (m/s²): the mirror for a rising terrain — the thrust commanded to this (the vehicle's most) at
+    t = 0, e(t) = (T(path) − T(start)) − rise(t), rise'' = thrust − g, the error *below* the target; where
+    its maximum reaches the AGL target, no controller keeps this entry off the ground (a lighter bound than the
+    flight's: the body's rotation, the speed it loses and a truth vehicle's lower thrust are left out)."""
+    from noe.world.sensors import G_MPS2
+
+    g = G_MPS2 if g is None else float(g)
+    tau, r = np.full(NU, float(tau_s)), np.full(NU, float(rate))
+    u = np.full(NU, float(thrust0))
+    command = np.zeros(NU) if climb_to is None else np.full(NU, float(climb_to))
+    steps = int(round(seconds / h))
+    t = np.arange(1, steps + 1) * h
+    thrust = np.empty(steps)
+    for k in range(steps):
+        if (k + 1) * h <= delay_s + 1e-12:  # the old command still acts
+            thrust[k] = thrust0
+            continue
+        u, mean = actuator_substep(u, command, h, tau, r)
+        thrust[k] = mean[0]
+    a = g - thrust  # down (m/s²), each step's mean
+    vz = np.cumsum(a) * h  # down (m/s) at each step's end
+    drop = np.cumsum(vz) * h - 0.5 * h * h * np.cumsum(a)  # exact for a constant acceleration per step
+    s = speed_mps * t
+    n = start_ne[0] + s * math.cos(heading_rad)
+    e = start_ne[1] + s * math.sin(heading_rad)
+    fall = float(terrain.elevation(start_ne[0], start_ne[1])) - np.asarray(terrain.elevation(n, e), dtype=float)
+    err = fall - drop if climb_to is None else drop - fall  # above the target falling, below it climbing
+    k = int(np.argmax(err))
+    return float(err[k]), float(t[k])
+
+
 WORLD_PRESETS = ("calm", "light", "moderate", "severe")
 """The ``[world]`` presets :func:`world_preset` knows."""
 PRESET_SPREAD = 0.1
