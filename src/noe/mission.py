@@ -340,15 +340,8 @@ def _entry_actuator(scenario: Scenario, route: Route):
     if scenario.world.preset == "calm" or scenario.sim.plant.startswith("jsbsim:"):
         return None
     from noe.guidance.speed import EntryActuator
-    from noe.vehicle import Control, HelicopterParams, trim_forward
-    from noe.world.truth import preset_actuators
 
-    params = HelicopterParams()
-    act = preset_actuators(mpc_config_from(scenario).dt)
-    _, u_trim = trim_forward(route.speed_mps, route.heading_rad, params)
-    return EntryActuator(thrust0=float(u_trim[Control.T_MR]), thrust_max=params.thrust_max_g * params.g,
-                         tau_s=act["actuator_tau_s"][Control.T_MR], rate=act["rate_limit"][Control.T_MR],
-                         delay_s=act["delay_s"], loss_max_m=0.5 * route.agl_m)
+    return EntryActuator.preset(route.speed_mps, route.heading_rad, route.agl_m, mpc_config_from(scenario).dt)
 
 
 PRIOR_SIGMA_MIN_M = 0.5

@@ -11,6 +11,7 @@ import scipy.stats
 from noe.studies import load_study
 from noe.studies import world as W
 from noe.studies.sweep import _SAFE_KEY
+from noe.world.truth import entry_bound_m
 
 
 def test_the_full_plan_flies_the_issues_flights():
@@ -39,7 +40,7 @@ def test_the_full_plan_flies_the_issues_flights():
 
 
 def test_entry_bound_is_the_closed_form_on_a_plane():
-    """W.entry_bound_m on a plane descending at γ: ideal actuators, e = v tanγ t − g t²/2 (max (v tanγ)²/2g
+    """entry_bound_m on a plane descending at γ: ideal actuators, e = v tanγ t − g t²/2 (max (v tanγ)²/2g
     at t = v tanγ/g); a pure rate limit r that has not yet cut the thrust to 0, e = v tanγ t − r t³/6 (max
     at t = √(2 v tanγ/r)); a delay d shifts the ideal cut by d: e = b t − g (t − d)²/2, max at t = b/g + d."""
     import math
@@ -48,16 +49,16 @@ def test_entry_bound_is_the_closed_form_on_a_plane():
 
     g, v, gam = 9.80665, 10.0, math.radians(20.0)
     ramp, b = Ramp(-gam, 0.0, 0.0), v * math.tan(gam)
-    e, t = W.entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g)
+    e, t = entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g)
     assert e == pytest.approx(b * b / (2 * g), rel=1e-5) and t == pytest.approx(b / g, abs=1e-3)
     r = g  # the cut takes 1 s; the max comes at 0.86 s
     tm = math.sqrt(2 * b / r)
-    e, t = W.entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, rate=r)
+    e, t = entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, rate=r)
     assert tm < g / r and e == pytest.approx(b * tm - r * tm ** 3 / 6, rel=1e-4) and t == pytest.approx(tm, abs=2e-3)
     d = 0.05
-    e, t = W.entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, delay_s=d)
+    e, t = entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, delay_s=d)
     assert e == pytest.approx(b * (b / g + d) - b * b / (2 * g), rel=1e-4)
-    east, _ = W.entry_bound_m(Ramp(-gam, math.pi / 2), (0.0, 0.0), math.pi / 2, v, g)  # heading along the fall
+    east, _ = entry_bound_m(Ramp(-gam, math.pi / 2), (0.0, 0.0), math.pi / 2, v, g)  # heading along the fall
     assert east == pytest.approx(b * b / (2 * g), rel=1e-5)
 
 
@@ -154,7 +155,7 @@ def test_quick_run_writes_targets_tables_and_figures(tmp_path):
 
 
 def test_climb_entry_bound_is_the_closed_form_on_a_rising_plane():
-    """W.entry_bound_m(climb_to=T) on a plane rising at γ: ideal actuators, e = b t − (T − g) t²/2 (b = v tanγ;
+    """entry_bound_m(climb_to=T) on a plane rising at γ: ideal actuators, e = b t − (T − g) t²/2 (b = v tanγ;
     max b²/(2(T − g)) at t = b/(T − g)); a pure rate limit r from g, e = b t − r t³/6 (max at √(2b/r))."""
     import math
 
@@ -162,11 +163,11 @@ def test_climb_entry_bound_is_the_closed_form_on_a_rising_plane():
 
     g, v, gam, top = 9.80665, 15.0, math.radians(30.0), 3.5 * 9.80665
     ramp, b = Ramp(gam, 0.0, 0.0), v * math.tan(gam)
-    e, t = W.entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, climb_to=top)
+    e, t = entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, climb_to=top)
     assert e == pytest.approx(b * b / (2 * (top - g)), rel=1e-5) and t == pytest.approx(b / (top - g), abs=1e-3)
     r = 2 * g  # the presets' rate: 2 g/s; the max comes at 0.94 s, before the thrust tops out at 1.25 s
     tm = math.sqrt(2 * b / r)
-    e, t = W.entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, rate=r, climb_to=top)
+    e, t = entry_bound_m(ramp, (0.0, 0.0), 0.0, v, g, rate=r, climb_to=top)
     assert tm < (top - g) / r and e == pytest.approx(b * tm - r * tm ** 3 / 6, rel=1e-4)
-    flat, _ = W.entry_bound_m(Ramp(-gam, 0.0, 0.0), (0.0, 0.0), 0.0, v, g, climb_to=top)
+    flat, _ = entry_bound_m(Ramp(-gam, 0.0, 0.0), (0.0, 0.0), 0.0, v, g, climb_to=top)
     assert flat <= 0.0  # falling terrain asks for no climb: the vehicle only rises above its target

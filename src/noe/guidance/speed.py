@@ -133,15 +133,36 @@ class EntryActuator:
     delay_s: float
     loss_max_m: float
 
+    @classmethod
+    def preset(cls, speed_mps: float, heading_rad: float, agl_m: float, dt: float = 0.05) -> EntryActuator:
+        """The world presets' nominal thrust actuator (noe.world.truth.preset_actuators at control period ``dt``)
+        from the model vehicle's level trim at ``speed_mps`` along ``heading_rad``, to the model's most thrust;
+        the loss held to half of ``agl_m``."""
+        from noe.vehicle import Control, HelicopterParams, trim_forward
+        from noe.world.truth import preset_actuators
+
+        params = HelicopterParams()
+        act = preset_actuators(dt)
+        _, u_trim = trim_forward(speed_mps, heading_rad, params)
+        return cls(thrust0=float(u_trim[Control.T_MR]), thrust_max=params.thrust_max_g * params.g,
+                   tau_s=act["actuator_tau_s"][Control.T_MR], rate=act["rate_limit"][Control.T_MR],
+                   delay_s=act["delay_s"], loss_max_m=0.5 * agl_m)
+
+    def bound(self, terrain, start_ne, heading_rad: float, speed_mps: float, climb: bool,
+              **options) -> tuple[float, float]:
+        """:func:`noe.world.truth.entry_bound_m` through this actuator: (least max AGL error (m), its time (s)) of
+        a level entry at ``speed_mps`` (m/s) climbing (thrust to ``thrust_max``) or sinking (thrust cut)."""
+        from noe.world.truth import entry_bound_m
+
+        return entry_bound_m(terrain, start_ne, heading_rad, speed_mps, self.thrust0, tau_s=self.tau_s,
+                             rate=self.rate, delay_s=self.delay_s,
+                             climb_to=self.thrust_max if climb else None, **options)
+
     def loss_m(self, terrain, start_ne, heading_rad: float, speed_mps: float) -> float:
         """The least max AGL error (m) any controller has entering level at ``speed_mps`` (m/s) over ``terrain``
         (:func:`noe.world.truth.entry_bound_m`, climbing and sinking; 2 s at 10 ms steps, exact for the actuator)."""
-        from noe.world.truth import entry_bound_m
-
-        kw = dict(tau_s=self.tau_s, rate=self.rate, delay_s=self.delay_s, seconds=2.0, h=0.01)
-        up, _ = entry_bound_m(terrain, start_ne, heading_rad, speed_mps, self.thrust0, climb_to=self.thrust_max, **kw)
-        down, _ = entry_bound_m(terrain, start_ne, heading_rad, speed_mps, self.thrust0, **kw)
-        return max(up, down)
+        return max(self.bound(terrain, start_ne, heading_rad, speed_mps, climb, seconds=2.0, h=0.01)[0]
+                   for climb in (True, False))
 
 
 PUSH_MPS2 = None

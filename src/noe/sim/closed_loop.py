@@ -119,6 +119,14 @@ PATH_START_S = 1.0
 """The stretch of the reference (s of flight) whose mean slope sets the on-path start's flight-path angle."""
 
 
+def drawn_from_start(reference, route: Route, n_steps: int, dt: float):
+    """The reference's ``n_steps`` samples ``dt`` s apart drawn from the route's start (along its heading, for a
+    reference that takes the vehicle's course)."""
+    if accepts_course(reference):
+        return reference.sample(route.start_ne, n_steps, dt, route.heading_rad)
+    return reference.sample(route.start_ne, n_steps, dt)
+
+
 def path_start(terrain: TerrainSurface, route: Route, params: HelicopterParams, reference,
                dt: float, speed_mps: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Trim ``(x, u)`` for the "on_path" start: straight flight at the horizontal nominal speed V (or
@@ -126,8 +134,7 @@ def path_start(terrain: TerrainSurface, route: Route, params: HelicopterParams, 
     reference's altitude over its first t₁ = PATH_START_S seconds (drawn at V), so the airspeed is v / cos γ,
     at AGL over the start.  Raises ConfigError (from the trim) when that climb cannot be trimmed."""
     n = max(1, int(round(PATH_START_S / dt)))
-    sample = (reference.sample(route.start_ne, n, dt, route.heading_rad) if accepts_course(reference)
-              else reference.sample(route.start_ne, n, dt))
+    sample = drawn_from_start(reference, route, n, dt)
     gamma = math.atan2(float(sample.h[n] - sample.h[0]), route.speed_mps * n * dt)
     v = route.speed_mps if speed_mps is None else speed_mps
     x0, u0 = trim_forward(v / math.cos(gamma), route.heading_rad, params, climb_angle_rad=gamma)
@@ -476,8 +483,7 @@ def run_closed_loop(
     u_start = u_trim
     entry_mps = None  # the nominal speed
     if x0 is None and speed is not None:  # enter at the speed the adaptation allows there (noe.guidance.speed "Entry")
-        drawn = (reference.sample(route.start_ne, controller.n_steps, dt, route.heading_rad) if wants_course
-                 else reference.sample(route.start_ne, controller.n_steps, dt))
+        drawn = drawn_from_start(reference, route, controller.n_steps, dt)
         entry_mps = speed.entry_speed_mps(drawn, level=entry == "level")
         if entry_mps >= route.speed_mps:
             entry_mps = None

@@ -30,7 +30,6 @@ import numpy as np
 
 from noe.studies import common
 from noe.studies.sweep import run_sweep
-from noe.world.truth import entry_bound_m  # the bound lives with the truth's actuator; the study uses it
 
 TITLE = "A realistic world (issue 12): Mt. Adams in wind and turbulence, a drawn vehicle, estimated navigation"
 
@@ -75,16 +74,11 @@ def flight_entry_bound_m(prepared, dt: float = 0.05, climb: bool = False) -> tup
     speed, with the presets' thrust actuator (noe.world.truth.preset_actuators) from the model vehicle's level
     trim thrust there: cutting the thrust (``climb`` False) or commanding the model's most (``climb``: the
     bound under a rising terrain; a truth vehicle drawn heavier has less, so the bound is a floor)."""
-    from noe.vehicle import Control, HelicopterParams, trim_forward
-    from noe.world.truth import preset_actuators
+    from noe.guidance.speed import EntryActuator
 
-    route, params = prepared.route, HelicopterParams()
-    _, u_trim = trim_forward(route.speed_mps, route.heading_rad, params)
-    act = preset_actuators(dt)
-    return entry_bound_m(prepared.terrain, route.start_ne, route.heading_rad, route.speed_mps,
-                         float(u_trim[Control.T_MR]), tau_s=act["actuator_tau_s"][Control.T_MR],
-                         rate=act["rate_limit"][Control.T_MR], delay_s=act["delay_s"],
-                         climb_to=params.thrust_max_g * params.g if climb else None)
+    route = prepared.route
+    act = EntryActuator.preset(route.speed_mps, route.heading_rad, route.agl_m, dt)
+    return act.bound(prepared.terrain, route.start_ne, route.heading_rad, route.speed_mps, climb)
 
 
 def scenario_entry_bound_m(speed_kts: float, dt: float = 0.05) -> tuple[float, float]:
@@ -578,7 +572,7 @@ def _part_accept(jobs, rs, out_dir, sweep_jobs, sweep_rs, entry: str = "level") 
             f"ideal actuators, has its own max there (first column); the truth vehicle's thrust is rate-limited "
             f"(2 g/s), lagged (0.07 s) and delayed (one period) and starts at its trim thrust, so the cut takes "
             f"≈ 0.45 s and the vehicle is carried level over the falling slope meanwhile.  No controller can do better "
-            f"than cutting the thrust to zero at t = 0 (second column: noe.studies.world.entry_bound_m, that cut "
+            f"than cutting the thrust to zero at t = 0 (second column: noe.world.truth.entry_bound_m, that cut "
             f"through the truth's thrust actuator, attitude level; the target is out of reach where it exceeds "
             f"{TARGET_AGL_MAX_M:g} m).  The navigation filter's "
             f"first estimate (last column: its AGL error at t = 0) is what the first MPC update acts on.  The max "
