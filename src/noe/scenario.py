@@ -50,6 +50,8 @@ Schema (every key optional except where noted; unknown keys are errors)::
     prediction = "compiled"          # or "reference"; prune, shift_warm_start, simple_bounds = true
     command_delay_s = 0.0            # the actuators' transport delay the MPC compensates (noe.control.delay;
                                      # the presets' truth has 0.05 s: opt-in, docs/architecture.md)
+    # thrust_rate_limit = 19.6       # m/s³ the applied main-rotor thrust may change (0: none); unset: the
+                                     # world presets' rotor (2 g/s) under light/moderate/severe, none in calm
                                      # (every key is an MPCConfig field: noe.control.mpc documents them)
 
     [sim]
@@ -207,6 +209,7 @@ class MPCSection:
     shift_warm_start: bool = _MPC.shift_warm_start
     simple_bounds: bool = _MPC.simple_bounds
     command_delay_s: float = 0.0  # → MPCConfig.command_delay_steps (noe.mission.command_delay_steps)
+    thrust_rate_limit: float | None = None  # → MPCConfig.thrust_rate_limit; None: the world's rotor (noe.mission)
 
 
 @dataclass(frozen=True)
@@ -310,6 +313,7 @@ LIMITS = {
     ("mpc", "slack_weight"): (1e-3, 1e12, "", "cost per m and m² of slack"),
     ("mpc", "trust_region"): (0.0, 1.0, "", "a share of each control's range"),
     ("mpc", "command_delay_s"): (0.0, 1.0, "s", "the actuators' transport delay, a whole number of control periods"),
+    ("mpc", "thrust_rate_limit"): (0.0, 1000.0, "m/s³", "the main rotor's thrust rate limit (0: none)"),
     ("sim", "control_rate_hz"): (5.0, 200.0, "Hz", "plant steps and prediction steps grow with the rate"),
     ("sim", "time_limit_s"): (0.0, 86_400.0, "s", "0 means 3 × the nominal flight time + 60 s"),
     ("guidance", "climb_rate_mps"): (0.5, 50.0, "m/s", "vertical speed the speed adaptation allows"),

@@ -52,7 +52,7 @@ from noe.control.supervisor import health_limits, qp_health
 from noe.errors import ConfigError
 from noe.guidance.reference import Output, ReferenceHorizon
 from noe.units import wrap_angle
-from noe.vehicle import N_CONTROL, HelicopterParams, State, trim_forward
+from noe.vehicle import N_CONTROL, Control, HelicopterParams, State, trim_forward
 from noe.vehicle.kernels import ZERO_BIAS, ZERO_WIND
 
 TRACKED_OUTPUTS = tuple(o.name.lower() for o in Output)
@@ -86,6 +86,9 @@ FLYABLE_TILT_RAD = math.radians(60.0)
 """A plan whose rollout under the inner loop banks or pitches beyond this is scaled back (_flyable_step);
 the loop calls the flight diverged at 80°."""
 MIN_STEP_SCALE = 1.0 / 16.0
+THRUST_RATE_ROWS_S = 1.0
+"""Span (s) from the start of the horizon over which ``thrust_rate_limit`` rows hold (:meth:`BasisMPC.rate_rows`):
+two update periods at the defaults; later steps are re-planned before they are flown."""
 
 
 @dataclass(frozen=True)
@@ -104,7 +107,9 @@ class MPCConfig:
       ``floor_form`` terrain under the floor "predicted" (at the predicted positions, linearised
       with ∇T) or "reference" (thesis eq. 98); ``floor_margin_m`` extra clearance (m);
       ``state_constraints`` "hard" or "soft" (one slack relaxes floor and output rows);
-      ``slack_weight`` cost per m and per m² of slack (soft only).
+      ``slack_weight`` cost per m and per m² of slack (soft only); ``thrust_rate_limit`` the main rotor's
+      thrust rate limit (m/s³; 0: none): the applied T_MR may change by at most that × dt per step over the
+      first :data:`THRUST_RATE_ROWS_S` of the horizon, from the control applied last (:meth:`BasisMPC.rate_rows`).
     Algorithm — how the nonlinear problem is approximated:
       ``basis_scaling`` "orthonormal" (the basis orthonormalised over the horizon and each channel
       scaled by half its control range: the same plans in better-conditioned coordinates, so that
@@ -136,6 +141,7 @@ class MPCConfig:
     floor_margin_m: float = 0.0
     state_constraints: str = "hard"
     slack_weight: float = 1e6
+    thrust_rate_limit: float = 0.0
     # algorithm
     basis_scaling: str = "orthonormal"
     inner_loop: str = "sas"
@@ -152,7 +158,7 @@ class MPCConfig:
 
     GROUPS = {
         "problem": ("horizon_s", "dt", "update_steps", "basis", "q_weights", "r_weights", "cost_form"),
-        "constraints": ("floor_form", "floor_margin_m", "state_constraints", "slack_weight"),
+        "constraints": ("floor_form", "floor_margin_m", "state_constraints", "slack_weight", "thrust_rate_limit"),
         "algorithm": ("basis_scaling", "inner_loop", "nominal", "disturbance", "trust_region", "prediction",
                       "command_delay_steps"),
         "solver": ("solver", "prune", "shift_warm_start", "simple_bounds"),
@@ -175,6 +181,10 @@ class MPCConfig:
             raise ConfigError(f"state_constraints must be 'hard' or 'soft', got {self.state_constraints!r}")
         if not self.slack_weight > 0:
             raise ConfigError(f"slack_weight must be positive, got {self.slack_weight}")
+        if not (isinstance(self.thrust_rate_limit, (int, float)) and math.isfinite(self.thrust_rate_limit)
+                and self.thrust_rate_limit >= 0):
+            raise ConfigError(f"thrust_rate_limit is the main rotor's thrust rate limit in m/s³ (0: none), a number "
+                              f">= 0; got {self.thrust_rate_limit!r}")
         if self.nominal not in NOMINAL_FORMS:
             raise ConfigError(f"nominal must be one of {NOMINAL_FORMS}, got {self.nominal!r}")
         if not 0.0 <= self.trust_region <= 1.0:
@@ -294,6 +304,7 @@ class BasisMPC(OpenLoopCommands):
         self._init_structure(cfg.simple_bounds and cfg.inner_loop == "off")
         self._g_peak = np.max(np.abs(self.G), axis=(0, 1))  # each α column's largest command (units of u)
         self.health_check = False  # a Supervisor turns it on (noe.control.supervisor)
+        self.last_applied: np.ndarray | None = None  # the control actuate() gave last (the rate rows start there)
         self.estimator = (DisturbanceEstimator(params, cfg.dt, cfg.update_steps,
                                                moment_gain=MOMENT_GAIN if cfg.disturbance == "estimate+moment" else 0.0)
                           if cfg.disturbance in ("estimate", "estimate+moment") else None)
@@ -414,7 +425,26 @@ class BasisMPC(OpenLoopCommands):
         u = commands[j] if self.inner is None else np.clip(self.inner.control(commands[j], x), self.u_min, self.u_max)
         if self.estimator is not None:
             self.estimator.record(x, u)
+        self.last_applied = u
         return u
+
+    def rate_rows(self, U_app: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows (A, lower, upper) in α of the thrust rate limit: |T_k − T_{k−1}| ≤ ρ = ``thrust_rate_limit`` · dt
+        for the applied main-rotor thrust T_k = U_app[k] + W_k α over the first :data:`THRUST_RATE_ROWS_S`, with
+        T_{−1} the control applied last (no row for k = 0 before any).  Linear in α because T is: the rows are
+        differences of consecutive W_k rows."""
+        rho = self.config.thrust_rate_limit * self.dt
+        m = min(self.n_steps, max(1, int(round(THRUST_RATE_ROWS_S / self.dt))))
+        t_nom, w_t = U_app[:m, Control.T_MR], W[:m, Control.T_MR, :]
+        A = np.empty_like(w_t)
+        A[0], A[1:] = w_t[0], w_t[1:] - w_t[:-1]
+        base = np.empty(m)
+        base[1:] = t_nom[1:] - t_nom[:-1]
+        if self.last_applied is None:
+            A, base = A[1:], base[1:]
+        else:
+            base[0] = t_nom[0] - self.last_applied[Control.T_MR]
+        return A, -rho - base, rho - base
 
     def floor(self, ground_m: float, ref: ReferenceHorizon, j: int) -> float:
         """The altitude floor (m MSL) in force ``j`` control steps after an update, for the record:
@@ -499,6 +529,9 @@ class BasisMPC(OpenLoopCommands):
         if extra is not None and len(extra):
             A_x, lo_x, hi_x = extra.qp_rows(pred.Y0, S, N)
             state_A.append(A_x), state_lo.append(lo_x), state_hi.append(hi_x)
+        if cfg.thrust_rate_limit > 0.0:
+            A_r, lo_r, hi_r = self.rate_rows(U_app, A_control.reshape(N, N_CONTROL, self.n_alpha))
+            state_A.append(A_r), state_lo.append(lo_r), state_hi.append(hi_r)
         A_state, lo_state, hi_state = np.vstack(state_A), np.concatenate(state_lo), np.concatenate(state_hi)
         n_bounds, warm = 0, None
         if self.soft:
