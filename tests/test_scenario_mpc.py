@@ -35,7 +35,7 @@ def test_non_default_settings_reach_the_controller_and_the_record():
                    "cost_form": "absolute", "floor_form": "reference", "floor_margin_m": 1.5, "tfta": 3.0,
                    "r_weights": [0.2, 0.02, 0.03, 0.4], "state_constraints": "soft", "slack_weight": 1e5,
                    "inner_loop": "off", "nominal": "stabilised", "disturbance": "off", "trust_region": 0.05,
-                   "prediction": "reference",
+                   "prediction": "reference", "thrust_rate_limit": 19.6,
                    "prune": False,
                    "shift_warm_start": False, "simple_bounds": False}}
     cfg = mpc_config_from(scenario_from_dict(doc))
@@ -64,6 +64,7 @@ def test_command_delay_is_whole_control_periods():
     ("nominal", "banana", "'shifted', 'stabilised'"),
     ("trust_region", 2.0, "out of range [0, 1]"),
     ("command_delay_s", 2.0, "out of range [0, 1]"),
+    ("thrust_rate_limit", -1.0, "out of range [0, 1000]"),
 ])
 def test_bad_mpc_values_are_named(key, value, fragment):
     from noe.scenario import check_settings

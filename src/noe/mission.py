@@ -114,7 +114,7 @@ def mpc_config_from(scenario: Scenario) -> MPCConfig:
     q = m.q_weights if m.q_weights is not None else (1.0, 1.0, m.tfta, 10.0)
     return MPCConfig(
         command_delay_steps=command_delay_steps(scenario, dt),
-        thrust_rate_limit=thrust_rate_limit(scenario),
+        thrust_rate_limit=m.thrust_rate_limit,
         horizon_s=m.horizon_s,
         dt=dt,
         update_steps=int(round(steps)),
@@ -137,20 +137,6 @@ def mpc_config_from(scenario: Scenario) -> MPCConfig:
         shift_warm_start=m.shift_warm_start,
         simple_bounds=m.simple_bounds,
     )
-
-
-def thrust_rate_limit(scenario: Scenario) -> float:
-    """``[mpc] thrust_rate_limit`` (m/s³; 0: none), or unset: the rate limit of the world presets' main rotor
-    (noe.world.truth.PRESET_RATE_LIMIT) in a preset other than calm — the truth rotor the MPC flies — and none
-    under calm (the model's ideal thrust) or the JSBSim plant (its own rotor)."""
-    given = scenario.mpc.thrust_rate_limit
-    if given is not None:
-        return float(given)
-    if scenario.world.preset == "calm" or scenario.sim.plant.startswith("jsbsim:"):
-        return 0.0
-    from noe.world.truth import PRESET_RATE_LIMIT
-
-    return float(PRESET_RATE_LIMIT[0])
 
 
 def command_delay_steps(scenario: Scenario, dt: float) -> int:

@@ -50,8 +50,8 @@ Schema (every key optional except where noted; unknown keys are errors)::
     prediction = "compiled"          # or "reference"; prune, shift_warm_start, simple_bounds = true
     command_delay_s = 0.0            # the actuators' transport delay the MPC compensates (noe.control.delay;
                                      # the presets' truth has 0.05 s: opt-in, docs/architecture.md)
-    # thrust_rate_limit = 19.6       # m/s³ the applied main-rotor thrust may change (0: none); unset: the
-                                     # world presets' rotor (2 g/s) under light/moderate/severe, none in calm
+    thrust_rate_limit = 0.0          # m/s³ the applied main-rotor thrust may change per s (0: none; the
+                                     # presets' rotor: 19.6; opt-in, docs/architecture.md)
                                      # (every key is an MPCConfig field: noe.control.mpc documents them)
 
     [sim]
@@ -209,7 +209,7 @@ class MPCSection:
     shift_warm_start: bool = _MPC.shift_warm_start
     simple_bounds: bool = _MPC.simple_bounds
     command_delay_s: float = 0.0  # → MPCConfig.command_delay_steps (noe.mission.command_delay_steps)
-    thrust_rate_limit: float | None = None  # → MPCConfig.thrust_rate_limit; None: the world's rotor (noe.mission)
+    thrust_rate_limit: float = _MPC.thrust_rate_limit  # m/s³ (0: none); opt-in, docs/architecture.md
 
 
 @dataclass(frozen=True)

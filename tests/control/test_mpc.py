@@ -185,3 +185,33 @@ def test_stabilised_nominal_keeps_the_rollout_flyable():
     assert np.max(np.abs(open_loop[:, State.PHI])) > np.radians(60)
     assert np.max(np.abs(stabilised[-50:, State.PHI])) < np.radians(1)
     assert np.all((U1 >= PARAMS.u_min - 1e-12) & (U1 <= PARAMS.u_max + 1e-12))
+
+
+def test_thrust_rate_rows_keep_the_applied_thrust_within_the_rotor_rate():
+    """A trimmed 10 m/s vehicle 4 m below its altitude reference: unconstrained, the first update asks the main
+    rotor for a thrust jump of several ρ = r·dt per step (the "kick now" plan a rate-limited rotor cannot fly).
+    With ``thrust_rate_limit`` r = 2 g/s the applied thrust of the plan — flown under the inner loop through the
+    nonlinear model (the prediction's rollout, a second method beside the QP's linear rows) — moves by at most
+    ρ per step over THRUST_RATE_ROWS_S, from the control applied last, within the linearisation error (measured
+    below 0.01 % of ρ; 1 % allowed).  Unconstrained, the first step is 20 ρ."""
+    from noe.control.mpc import THRUST_RATE_ROWS_S
+    from noe.control.prediction import predict
+    from noe.vehicle import Control
+
+    x, u = trim_forward(10.0, 0.0, PARAMS)  # at h = 0: 2 m above the ground, 4 m below the reference
+    ground = Flat(-2.0)
+    ref = StraightLineReference(ground, (5000.0, 0.0), 10.0, 6.0).sample((x[State.N], x[State.E]), 201, 0.05)
+    rate = 2.0 * PARAMS.g
+    rho, m = rate * 0.05, int(round(THRUST_RATE_ROWS_S / 0.05))
+    steps = {}
+    for limit in (0.0, rate):
+        mpc = BasisMPC(PARAMS, ground, u, MPCConfig(thrust_rate_limit=limit), x_trim=x)
+        mpc.last_applied = np.asarray(u, dtype=float)  # trim flown until now
+        _, info = mpc.step(x, ref)
+        assert info.status is UpdateStatus.OPTIMAL
+        plan = np.tile(u, (mpc.n_steps, 1)) + mpc.G @ mpc.last_alpha
+        flown = predict(x, plan, mpc.G, 0.05, PARAMS, inner=mpc.inner).U[:, Control.T_MR]
+        steps[limit] = np.diff(np.concatenate([[u[Control.T_MR]], flown[:m]]))
+    assert np.max(np.abs(steps[0.0])) > 3.0 * rho  # the constraint has work to do
+    assert np.max(np.abs(steps[rate])) <= 1.01 * rho, np.max(np.abs(steps[rate])) / rho
+    assert np.max(steps[rate]) > 0.9 * rho  # and it binds: the climb ramps the thrust at the rate
