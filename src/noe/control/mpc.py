@@ -351,9 +351,10 @@ class BasisMPC(OpenLoopCommands):
         permutation = bool(A_c.shape[0] == A_c.shape[1] and np.all(np.count_nonzero(A_c, axis=0) == 1)
                            and np.all(np.count_nonzero(A_c, axis=1) == 1) and np.all(A_c.max(axis=0) == 1.0))
         self._simple = simple_bounds and permutation
-        G_pinv = A_c.T if permutation else np.linalg.pinv(A_c)
-        self._alpha_reach = np.abs(G_pinv) @ span_rows
-        self._control_reach = np.abs(A_c) @ self._alpha_reach
+        if self.prune:  # the reaches serve pruning alone (an 804 × n_α pseudo-inverse: ms per controller built)
+            G_pinv = A_c.T if permutation else np.linalg.pinv(A_c)
+            self._alpha_reach = np.abs(G_pinv) @ span_rows
+            self._control_reach = np.abs(A_c) @ self._alpha_reach
         n_c = A_c.shape[0]
         row_src = np.arange(n_c) + N_CONTROL * n_u
         row_src[row_src >= n_c] = -1
