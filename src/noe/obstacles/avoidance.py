@@ -40,14 +40,7 @@ Go-around (cylinders), the lateral method is a setting:
     rule).  A vehicle already inside a margin (never at first sighting at
     150 m) gets a bound that recedes to where it can be at step k moving
     sideways at ``recovery_mps``, so the QP stays feasible and the clearance
-    metric reports the violation — and no further out than its own sideways
-    motion reaches: with w its velocity away from the obstacle (m/s, negative
-    toward it), the bound at time t is at most w·t + ½·a_lat·t² beyond its
-    offset (a_lat = ``lateral_accel_mps2``), which only binds when w <
-    ``recovery_mps``.  Without it a vehicle drifting toward a tree was asked to
-    be moving away at step 1: severe-world campaign flight 10 drifted out of a
-    tree corridor at 7 m/s in the backup law, and every retry of the MPC was
-    infeasible for 78 s (docs/campaigns.md, "The severe world").  ``bounds_reference``: the thesis keeps
+    metric reports the violation.  ``bounds_reference``: the thesis keeps
     the straight reference (``"straight"``, thesis: none needed); with it
     the cost pulls the vehicle into a hard bound it rides along, which made
     this MPC diverge or go infeasible abeam of a tree at 20–30 kts, so the
@@ -345,9 +338,8 @@ class ObstacleAvoidance:
             return -own
         return own
 
-    def _lateral(self, p, ref, n_steps, w_ne=None):
-        """(reference, step, coeffs, lower, upper) for the known cylinders; ``w_ne``: the vehicle's horizontal
-        ground velocity (m/s, north and east; None: not known)."""
+    def _lateral(self, p, ref, n_steps):
+        """(reference, step, coeffs, lower, upper) for the known cylinders."""
         cfg = self.cfg
         buffer = max(10.0, self.speed * cfg.lateral_buffer_s)
         k = np.arange(1, n_steps + 1)
@@ -388,13 +380,7 @@ class ObstacleAvoidance:
             elif np.any(window):
                 # bound on the vehicle's side; if the vehicle is already inside the margin the bound
                 # recedes to where it can be at step k (lateral speed cfg.recovery_mps) — stays feasible
-                t_w = k[window] * self._dt
-                away = cfg.recovery_mps * t_w
-                if w_ne is not None:  # no further than its own sideways motion reaches (module docstring)
-                    w = side * float(r @ w_ne)
-                    if w < cfg.recovery_mps:
-                        away = np.minimum(away, w * t_w + 0.5 * cfg.lateral_accel_mps2 * t_w * t_w)
-                reach = side * (c_v - c_o) + away
+                reach = side * (c_v - c_o) + cfg.recovery_mps * k[window] * self._dt
                 bound = c_o + side * np.minimum(R, reach)
                 bound_rows.append((np.nonzero(window)[0], side * r, side * bound))
                 if cfg.bounds_reference == "shifted":
@@ -536,19 +522,17 @@ class ObstacleAvoidance:
         q = a + t[:, None] * ab
         return q[int(np.argmin(np.hypot(*(q - p).T)))]
 
-    def shape(self, x_ne, ref, dt: float, altitude_m: float | None = None, climb_mps: float = 0.0,
-              velocity_ne=None):
+    def shape(self, x_ne, ref, dt: float, altitude_m: float | None = None, climb_mps: float = 0.0):
         """(reference, OutputConstraints) for an MPC update at horizontal position ``x_ne``; ``altitude_m``
-        (m MSL) and ``climb_mps`` (m/s, up) of the vehicle bound the raised reference's reach, its horizontal
-        ground velocity ``velocity_ne`` (m/s) the receding lateral bounds (module docstring; None: no bound)."""
+        (m MSL) and ``climb_mps`` (m/s, up) of the vehicle bound the raised reference's reach (module
+        docstring; None: no bound)."""
         self._dt = dt
         self.info = AvoidanceInfo(sides=self.info.sides)
         p = np.asarray(x_ne, dtype=float)[:2]
         n_steps = len(ref.n) - 1
         if not self.known:
             return ref, OutputConstraints.empty()
-        w_ne = None if velocity_ne is None else np.asarray(velocity_ne, dtype=float)[:2]
-        ref, lateral = self._lateral(p, ref, n_steps, w_ne)
+        ref, lateral = self._lateral(p, ref, n_steps)
         ref, over = self._over(ref, n_steps, altitude_m, climb_mps)
         extra = OutputConstraints.concat([lateral, over])
         keep = extra.step * dt <= self.cfg.constraint_horizon_s + 1e-9

@@ -596,14 +596,13 @@ def run_closed_loop(
                     climb_now = -float(v_now[2])
                     if obstacles is not None:
                         obstacles.sense((x[State.N], x[State.E], -x[State.D]), t)  # what is really in range
-                        shaped, extra = obstacles.shape((xc[State.N], xc[State.E]), ref_h, dt, -xc[State.D], climb_now,
-                                                        v_now[:2])
+                        shaped, extra = obstacles.shape((xc[State.N], xc[State.E]), ref_h, dt, -xc[State.D], climb_now)
                     if speed is not None:  # slower ahead of a climb it cannot follow at speed: re-time, re-shape
                         retimed = speed.adapt(ref_h, shaped, dt, n_u * dt, vehicle_mps=along_path_speed(ref_h, v_now),
                                               not_before=obstacles.info.not_before if obstacles is not None else ())
                         if retimed is not None:
                             shaped, extra = (obstacles.shape((xc[State.N], xc[State.E]), retimed, dt, -xc[State.D],
-                                                             climb_now, v_now[:2])
+                                                             climb_now)
                                              if obstacles is not None else (retimed, None))
                     ref_h = shaped
                     plan, info = (controller.step(xc, ref_h, extra) if extra is not None
