@@ -206,12 +206,39 @@ def test_thrust_rate_rows_keep_the_applied_thrust_within_the_rotor_rate():
     steps = {}
     for limit in (0.0, rate):
         mpc = BasisMPC(PARAMS, ground, u, MPCConfig(thrust_rate_limit=limit), x_trim=x)
-        mpc.last_applied = np.asarray(u, dtype=float)  # trim flown until now
+        mpc.note_applied(u)  # trim flown until now, as the closed loop tells it before the first update
         _, info = mpc.step(x, ref)
         assert info.status is UpdateStatus.OPTIMAL
         plan = np.tile(u, (mpc.n_steps, 1)) + mpc.G @ mpc.last_alpha
         flown = predict(x, plan, mpc.G, 0.05, PARAMS, inner=mpc.inner).U[:, Control.T_MR]
         steps[limit] = np.diff(np.concatenate([[u[Control.T_MR]], flown[:m]]))
-    assert np.max(np.abs(steps[0.0])) > 3.0 * rho  # the constraint has work to do
+    assert np.max(np.abs(steps[0.0])) > 15.0 * rho  # the constraint has work to do (20.1 ρ measured)
     assert np.max(np.abs(steps[rate])) <= 1.01 * rho, np.max(np.abs(steps[rate])) / rho
     assert np.max(steps[rate]) > 0.9 * rho  # and it binds: the climb ramps the thrust at the rate
+
+
+def test_a_rate_limited_flight_starts_and_flies_within_the_rotor_rate():
+    """In the closed loop (truth = the model, the supervisor on) from 3 m under the reference over flat ground:
+    the thrust flown moves by at most ρ = r·dt per control step from the start's trim on — the first update's
+    rows start at the controls the loop gives it before any (``note_applied``), not at nothing — within the
+    rows' linearisation error (measured: at most ρ·(1 + 2e-16) over the first 10 s; 1 % allowed for the
+    linearisation, which the model truth hardly exercises); without the limit the first step is 15.1 ρ."""
+    from noe.control.supervisor import Supervisor
+    from noe.vehicle import Control
+
+    terrain = Flat(100.0)
+    route = Route(start_ne=(0.0, 0.0), goal_ne=(400.0, 0.0), speed_mps=10.0)
+    x0, u0 = initial_state(terrain, route, PARAMS)
+    x0[State.D] += 3.0
+    rate = 2.0 * PARAMS.g
+    rho = rate * 0.05
+    jumps = {}
+    for limit in (0.0, rate):
+        cfg = MPCConfig(thrust_rate_limit=limit)
+        mpc = Supervisor(BasisMPC(PARAMS, terrain, u0, cfg, x_trim=initial_state(terrain, route, PARAMS)[0]))
+        result = run_closed_loop(terrain, route, cfg, x0=x0, controller=mpc)
+        assert result.status is RunStatus.REACHED_GOAL
+        thrust = result.u[:, Control.T_MR]
+        jumps[limit] = np.abs(np.diff(np.concatenate([[u0[Control.T_MR]], thrust[:200]])))
+    assert jumps[0.0][0] > 10.0 * rho
+    assert np.max(jumps[rate]) <= 1.01 * rho, np.max(jumps[rate]) / rho

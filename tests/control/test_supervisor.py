@@ -388,6 +388,27 @@ def test_supervisor_relinearises_then_backs_up_then_resumes():
     assert sup.counts == {"relinearised": 1, "backup": min_updates + 1, "resumed": 1}
 
 
+def test_the_backup_laws_controls_reach_the_inner_controllers_rate_rows():
+    """While the backup law flies, the inner controller hears each control it flew (``note_applied``), so its
+    thrust-rate rows resume from the rotor's thrust, not from the last command before the backup."""
+
+    class Noting(ScriptedInner):
+        def __init__(self, script):
+            super().__init__(script)
+            self.noted = []
+
+        def note_applied(self, u):
+            self.noted.append(np.array(u))
+
+    inner = Noting(["fail", "fail"])  # the first update: relinearise, then the backup
+    sup = Supervisor(inner)
+    x = bad_state("level")
+    _, info = sup.step(x, None)
+    assert sup.in_backup and info.intervention == "backup"
+    flown = [sup.actuate(j, x, None) for j in range(3)]
+    assert len(inner.noted) == 3 and all(np.array_equal(a, b) for a, b in zip(inner.noted, flown))
+
+
 class ScaledInner(ScriptedInner):
     """Every update succeeds, keeping the scripted share of its step (``UpdateInfo.step_scale``); the plan is
     the call's number, and ``snapshot`` / ``restore`` record what they were given."""

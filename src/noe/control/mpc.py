@@ -106,7 +106,8 @@ class MPCConfig:
     Constraints — what must hold:
       ``floor_form`` terrain under the floor "predicted" (at the predicted positions, linearised
       with ∇T) or "reference" (thesis eq. 98); ``floor_margin_m`` extra clearance (m);
-      ``state_constraints`` "hard" or "soft" (one slack relaxes floor and output rows);
+      ``state_constraints`` "hard" or "soft" (one slack relaxes floor and output rows, and the thrust-rate
+      rows, in m/s² per step, with them);
       ``slack_weight`` cost per m and per m² of slack (soft only); ``thrust_rate_limit`` the main rotor's
       thrust rate limit (m/s³; 0: none): the applied T_MR may change by at most that × dt per step over the
       first :data:`THRUST_RATE_ROWS_S` of the horizon, from the control applied last (:meth:`BasisMPC.rate_rows`).
@@ -181,8 +182,8 @@ class MPCConfig:
             raise ConfigError(f"state_constraints must be 'hard' or 'soft', got {self.state_constraints!r}")
         if not self.slack_weight > 0:
             raise ConfigError(f"slack_weight must be positive, got {self.slack_weight}")
-        if not (isinstance(self.thrust_rate_limit, (int, float)) and math.isfinite(self.thrust_rate_limit)
-                and self.thrust_rate_limit >= 0):
+        if not (isinstance(self.thrust_rate_limit, (int, float)) and not isinstance(self.thrust_rate_limit, bool)
+                and math.isfinite(self.thrust_rate_limit) and self.thrust_rate_limit >= 0):
             raise ConfigError(f"thrust_rate_limit is the main rotor's thrust rate limit in m/s³ (0: none), a number "
                               f">= 0; got {self.thrust_rate_limit!r}")
         if self.nominal not in NOMINAL_FORMS:
@@ -351,6 +352,7 @@ class BasisMPC(OpenLoopCommands):
         permutation = bool(A_c.shape[0] == A_c.shape[1] and np.all(np.count_nonzero(A_c, axis=0) == 1)
                            and np.all(np.count_nonzero(A_c, axis=1) == 1) and np.all(A_c.max(axis=0) == 1.0))
         self._simple = simple_bounds and permutation
+        self._alpha_reach = self._control_reach = None
         if self.prune:  # the reaches serve pruning alone (an 804 × n_α pseudo-inverse: ms per controller built)
             G_pinv = A_c.T if permutation else np.linalg.pinv(A_c)
             self._alpha_reach = np.abs(G_pinv) @ span_rows
@@ -426,14 +428,22 @@ class BasisMPC(OpenLoopCommands):
         u = commands[j] if self.inner is None else np.clip(self.inner.control(commands[j], x), self.u_min, self.u_max)
         if self.estimator is not None:
             self.estimator.record(x, u)
-        self.last_applied = u
+        self.note_applied(u)
         return u
+
+    def note_applied(self, u: np.ndarray) -> None:
+        """The control the vehicle flies now (4,): where the next update's thrust-rate rows start.  ``actuate``
+        calls it; the closed loop gives the start's controls before the first update, and a supervisor the
+        backup law's while that law flies."""
+        self.last_applied = np.array(u, dtype=float)
 
     def rate_rows(self, U_app: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rows (A, lower, upper) in α of the thrust rate limit: |T_k − T_{k−1}| ≤ ρ = ``thrust_rate_limit`` · dt
         for the applied main-rotor thrust T_k = U_app[k] + W_k α over the first :data:`THRUST_RATE_ROWS_S`, with
         T_{−1} the control applied last (no row for k = 0 before any).  Linear in α because T is: the rows are
-        differences of consecutive W_k rows."""
+        differences of consecutive W_k rows.  With hard rows the QP is infeasible when no α meets them (e.g. a
+        nominal thrust already more than ρ from the last applied, or a floor that needs a faster climb), which the
+        supervisor handles as any failed update; the tilt backtracking's scaled α keeps them only when α = 0 does."""
         rho = self.config.thrust_rate_limit * self.dt
         m = min(self.n_steps, max(1, int(round(THRUST_RATE_ROWS_S / self.dt))))
         t_nom, w_t = U_app[:m, Control.T_MR], W[:m, Control.T_MR, :]

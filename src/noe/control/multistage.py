@@ -54,6 +54,9 @@ class MultistageMPC(StandardMPC):
             raise ConfigError("the multistage form is the open-loop (thesis) form: set inner_loop='off'")
         if self.soft:
             raise ConfigError("the multistage form supports hard state constraints only (state_constraints='hard')")
+        if self.config.thrust_rate_limit > 0:
+            raise ConfigError("the multistage form has no thrust-rate rows: set thrust_rate_limit = 0 "
+                              "(or fly the basis-function MPC)")
         import piqp
         from scipy import sparse
 

@@ -456,8 +456,15 @@ class Supervisor:
 
     def actuate(self, j: int, x: np.ndarray, commands: np.ndarray) -> np.ndarray:
         if self.in_backup:
-            return self.backup.control(x)
+            u = self.backup.control(x)
+            self.note_applied(u)  # the inner controller's thrust-rate rows resume from what the law flew
+            return u
         return self.inner.actuate(j, x, commands)
+
+    def note_applied(self, u) -> None:
+        note = getattr(self.inner, "note_applied", None)
+        if note is not None:
+            note(u)
 
     def _try(self, x, ref, extra):
         try:

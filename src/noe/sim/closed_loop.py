@@ -520,6 +520,8 @@ def run_closed_loop(
         navigation.reset(0.0, x)
     if own_trim and hasattr(controller, "settle_disturbance"):
         controller.settle_disturbance(x if navigation is None else navigation.x_hat, u_start)
+    if hasattr(controller, "note_applied"):
+        controller.note_applied(u_start)  # flown until the first command (the thrust-rate rows start there)
     lidar = truth.lidar if truth is not None else None
     fused = truth.fused if truth is not None else None
     clouds, lidar_ms, fuse_ms = [], [], []
