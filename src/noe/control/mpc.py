@@ -434,8 +434,9 @@ class BasisMPC(OpenLoopCommands):
     def note_applied(self, u: np.ndarray) -> None:
         """The control the vehicle flies now (4,): where the next update's thrust-rate rows start.  ``actuate``
         calls it; the closed loop gives the start's controls before the first update, and a supervisor the
-        backup law's while that law flies."""
-        self.last_applied = np.array(u, dtype=float)
+        backup law's while that law flies.  Kept only when there are such rows (a copy per control step)."""
+        if self.config.thrust_rate_limit > 0.0:
+            self.last_applied = np.array(u, dtype=float)
 
     def rate_rows(self, U_app: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rows (A, lower, upper) in α of the thrust rate limit: |T_k − T_{k−1}| ≤ ρ = ``thrust_rate_limit`` · dt
