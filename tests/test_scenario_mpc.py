@@ -87,3 +87,15 @@ def test_summary_json_records_every_mpc_field(tmp_path):
     assert result.exit_code == 0, result.output
     recorded = json.loads((out / "summary.json").read_text())["settings"]["mpc"]
     assert {name for names in recorded.values() for name in names} == {f.name for f in fields(MPCConfig)}
+
+
+def test_model_heave_gives_the_model_the_presets_rotor_outside_calm():
+    """[mpc] model_heave: the MPC's vehicle loses thrust in a climb as the presets' rotor does (k_w of RotorAero,
+    0.0456 s/m) under light/moderate/severe; in calm the vehicle is the model, so nothing changes; off by default."""
+    from noe.mission import _model_params
+    from noe.world.truth import RotorAero
+
+    assert _model_params(scenario_from_dict({"world": {"preset": "moderate"}})).k_w == 0.0
+    on = {"mpc": {"model_heave": True}}
+    assert _model_params(scenario_from_dict({**on, "world": {"preset": "moderate"}})).k_w == RotorAero().thrust_per_mps
+    assert _model_params(scenario_from_dict(on)).k_w == 0.0  # calm

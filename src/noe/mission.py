@@ -779,11 +779,17 @@ def world_settings(scenario: Scenario) -> dict:
 
 
 def _model_params(scenario: Scenario) -> HelicopterParams:
-    """The MPC's model: the generic default, or the AH-1S's identified one with the jsbsim plant (docs/jsbsim.md)."""
+    """The MPC's model: the generic default, or the AH-1S's identified one with the jsbsim plant (docs/jsbsim.md);
+    with ``[mpc] model_heave`` in a world preset other than calm, the default with the presets' rotor heave
+    damping (``k_w`` = :attr:`noe.world.truth.RotorAero.thrust_per_mps`; in calm the vehicle is the model)."""
     if scenario.sim.plant.startswith("jsbsim:"):
         from noe.world.jsbsim_plant import mpc_params
 
         return mpc_params(scenario.sim)
+    if scenario.mpc.model_heave and scenario.world.preset != "calm":
+        from noe.world.truth import RotorAero
+
+        return HelicopterParams(k_w=RotorAero().thrust_per_mps)
     return HelicopterParams()
 
 

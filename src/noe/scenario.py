@@ -52,6 +52,8 @@ Schema (every key optional except where noted; unknown keys are errors)::
                                      # the presets' truth has 0.05 s: opt-in, docs/architecture.md)
     thrust_rate_limit = 0.0          # m/s³ the applied main-rotor thrust may change per s (0: none; the
                                      # presets' rotor: 19.6; opt-in, docs/architecture.md)
+    model_heave = false              # true: outside calm the model's rotor loses thrust in a climb as the
+                                     # presets' does (HelicopterParams.k_w; opt-in, docs/architecture.md)
                                      # (every key is an MPCConfig field: noe.control.mpc documents them)
 
     [sim]
@@ -210,6 +212,7 @@ class MPCSection:
     simple_bounds: bool = _MPC.simple_bounds
     command_delay_s: float = 0.0  # → MPCConfig.command_delay_steps (noe.mission.command_delay_steps)
     thrust_rate_limit: float = _MPC.thrust_rate_limit  # m/s³ (0: none); opt-in, docs/architecture.md
+    model_heave: bool = False  # the prediction model gets the presets' rotor heave damping (noe.mission)
 
 
 @dataclass(frozen=True)

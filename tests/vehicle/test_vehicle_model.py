@@ -204,14 +204,57 @@ def test_params_reject_bad_values(kw):
 
 def test_params_accept_valid_variant():
     p = HelicopterParams(k_D=0.0, Jxx=0.2)
-    assert p.packed == (9.80665, 0.2, 0.5, 0.45, 0.5, 3.0, 0.0)
+    assert p.packed == (9.80665, 0.2, 0.5, 0.45, 0.5, 3.0, 0.0, 0.0)
 
 
 def test_params_pack_as_named_kernel_params():
     p = HelicopterParams(h_R=0.7)
     assert isinstance(p.packed, KernelParams)
     assert p.packed.h_R == 0.7 and p.packed.g == p.g and p.packed.k_D == p.k_D
-    assert KernelParams._fields == ("g", "Jxx", "Jyy", "Jzz", "h_R", "l_T", "k_D")
+    assert KernelParams._fields == ("g", "Jxx", "Jyy", "Jzz", "h_R", "l_T", "k_D", "k_w")
+
+
+def test_heave_damping_scales_the_thrust_and_its_jacobian_matches_central_differences():
+    """k_w > 0: the rotor force is that of T·(1 + k_w·w_air) — a 5 m/s climb at k_w = 0.0456 s/m acts as
+    0.772 T (closed form: f with k_w equals f without it at the scaled thrust) — and the analytic Jacobian,
+    wind and attitude terms included, matches central differences (h = 1e-6) to 1e-7 relative on 100 random
+    states (measured 1.7e-10); k_w = 0 is the thesis' vehicle to the bit."""
+    from noe.vehicle.dynamics import ZERO_WIND
+    from noe.vehicle.kernels import f, jac
+
+    heave, plain = HelicopterParams(k_w=0.0456), HelicopterParams()
+    x = np.zeros(12)
+    x[0], x[2] = 10.0, -5.0  # 10 m/s forward, 5 m/s climb (body w < 0), level
+    u = np.array([12.0, 0.05, -0.1, 0.3])
+    scaled = u.copy()
+    scaled[0] *= 1.0 - 0.0456 * 5.0
+    np.testing.assert_allclose(f(x, u, heave.packed, ZERO_WIND), f(x, scaled, plain.packed, ZERO_WIND), rtol=1e-13)
+    assert np.array_equal(f(x, u, plain.packed, ZERO_WIND), f(x, u, HelicopterParams(k_w=0.0).packed, ZERO_WIND))
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for trial in range(100):
+        x = rng.normal(size=12) * [8, 3, 4, 0.5, 0.5, 0.5, 0.4, 0.4, 2, 100, 100, 50]
+        u = np.array([rng.uniform(2, 30), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-3, 3)])
+        wind = tuple(rng.normal(size=3) * 5) if trial % 2 else ZERO_WIND
+        J = np.zeros((12, 16))
+        jac(x, u, heave.packed, wind, J)
+        num = np.zeros((12, 16))
+        for k in range(16):
+            d = np.zeros(16)
+            d[k] = 1e-6
+            num[:, k] = (np.array(f(x + d[:12], u + d[12:], heave.packed, wind))
+                         - np.array(f(x - d[:12], u - d[12:], heave.packed, wind))) / 2e-6
+        worst = max(worst, float(np.max(np.abs(J - num)) / max(1.0, np.max(np.abs(num)))))
+    assert worst < 1e-7, worst
+
+
+def test_a_truth_rotor_replaces_the_models_heave_term():
+    """A TruthPlant with RotorAero (which has its own k_w) does not count the model's heave damping again."""
+    from noe.world.truth import RotorAero, TruthPlant
+
+    plant = TruthPlant(HelicopterParams(k_w=0.0456), 0.05, rotor=RotorAero())
+    assert plant.params.k_w == 0.0
+    assert TruthPlant(HelicopterParams(k_w=0.0456), 0.05).params.k_w == 0.0456  # no rotor: the model's vehicle
 
 
 def test_compiled_f_and_jac_equal_the_interpreted_equations():

@@ -138,6 +138,10 @@ def _f_core(x, uc, pars, wind, bias=ZERO_BIAS):
     va = v - (r12 * wn + r22 * we + r32 * wd)
     wa = w - (r13 * wn + r23 * we + r33 * wd)
     kds = kD * math.sqrt(ua * ua + va * va + wa * wa)
+    kw = pars.k_w
+    if kw != 0.0:
+        # Heave damping of the rotor: T·max(0, 1 + k_w w_a); skipped at k_w = 0 (bit-identical results).
+        T = T * max(0.0, 1.0 + kw * wa)
 
     # Rotor forces (body, per unit mass).
     Fx = T * cR * sP
@@ -371,14 +375,31 @@ def _jac_core(x, uc, pars, wind, J, bias=ZERO_BIAS):
     J[X_E, X_PSI] = dn
 
     # --- control columns -----------------------------------------------
-    # F_x = T cR sP, F_y = T sR, F_z = −T cR cP
+    # F_x = T cR sP, F_y = T sR, F_z = −T cR cP  (T the effective thrust T·c, c = max(0, 1 + k_w w_a))
     cu = NX
-    dFx_T = cR * sP
+    kw = pars.k_w
+    c_heave = 1.0
+    if kw != 0.0:
+        c_heave = max(0.0, 1.0 + kw * wa)
+        if c_heave > 0.0:
+            # ∂(T c)/∂w_a = T k_w along the thrust direction [cR sP, sR, −cR cP]; w_a = w − w_bz, so
+            # ∂w_a/∂w = 1 and ∂w_a/∂(φ, θ, ψ) = −∂w_bz/∂(φ, θ, ψ) = −(wph_z, wth_z, wps_z).
+            tk = T * kw
+            fx, fy, fz = tk * cR * sP, tk * sR, -tk * cR * cP
+            for col, dwa in ((X_W, 1.0), (X_PHI, -wph_z), (X_THETA, -wth_z), (X_PSI, -wps_z)):
+                if dwa != 0.0:
+                    J[X_U, col] += fx * dwa
+                    J[X_V, col] += fy * dwa
+                    J[X_W, col] += fz * dwa
+                    J[X_P, col] += hR * fy * dwa / Jxx
+                    J[X_Q, col] += -hR * fx * dwa / Jyy
+        T = T * c_heave
+    dFx_T = c_heave * cR * sP
     dFx_R = -T * sR * sP
     dFx_P = T * cR * cP
-    dFy_T = sR
+    dFy_T = c_heave * sR
     dFy_R = T * cR
-    dFz_T = -cR * cP
+    dFz_T = -c_heave * cR * cP
     dFz_R = T * sR * cP
     dFz_P = T * cR * sP
     J[X_U, cu + U_TMR] = dFx_T

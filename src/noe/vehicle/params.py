@@ -80,6 +80,7 @@ class KernelParams(NamedTuple):
     h_R: float  #: main-rotor hub above the CG (m)
     l_T: float  #: tail rotor behind the CG (m)
     k_D: float  #: drag coefficient per unit mass (1/m)
+    k_w: float = 0.0  #: main-rotor thrust change per m/s of air-relative body-down velocity (s/m; 0: none)
 
 
 @dataclass(frozen=True)
@@ -110,6 +111,10 @@ class HelicopterParams:
     """Limit of |θ_R| and |θ_P| (rad)."""
     tail_thrust_max_g: float = 0.5
     """Limit of |T_TR|, in multiples of g (—)."""
+    k_w: float = 0.0
+    """Main-rotor heave damping (s/m): the thrust acts as T·max(0, 1 + k_w·w_air), w_air the air-relative
+    body-down velocity — a climb (w < 0) loses thrust through the inflow.  0 (default): the thesis' vehicle;
+    the world presets' rotor (noe.world.truth.RotorAero.thrust_per_mps) has 0.0456."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -129,6 +134,8 @@ class HelicopterParams:
                 raise ConfigError(
                     f"HelicopterParams.{name} must be > 0, got {getattr(self, name)!r}"
                 )
+        if self.k_w < 0.0:
+            raise ConfigError(f"HelicopterParams.k_w must be >= 0 (a climb loses thrust), got {self.k_w!r}")
         if self.k_D < 0.0:
             raise ConfigError(f"HelicopterParams.k_D must be >= 0 (drag opposes motion), got {self.k_D!r}")
         if self.cyclic_max >= math.pi / 2:
@@ -149,8 +156,8 @@ class HelicopterParams:
 
     @cached_property
     def packed(self) -> KernelParams:
-        """The dynamics parameters ``(g, Jxx, Jyy, Jzz, h_R, l_T, k_D)`` as a :class:`KernelParams`."""
-        return KernelParams(self.g, self.Jxx, self.Jyy, self.Jzz, self.h_R, self.l_T, self.k_D)
+        """The dynamics parameters ``(g, Jxx, Jyy, Jzz, h_R, l_T, k_D, k_w)`` as a :class:`KernelParams`."""
+        return KernelParams(self.g, self.Jxx, self.Jyy, self.Jzz, self.h_R, self.l_T, self.k_D, self.k_w)
 
     @property
     def u_min(self) -> np.ndarray:

@@ -386,6 +386,9 @@ class TruthPlant:
             raise ConfigError(f"rotor must be a RotorAero or None, got {type(rotor).__name__}")
         self.rotor = rotor
         self._rotor = NO_ROTOR if rotor is None else rotor.packed
+        if rotor is not None and params.k_w != 0.0:
+            # The rotor's own heave term (k_w of RotorAero) replaces the model vehicle's: not counted twice.
+            self.params = params = replace(params, k_w=0.0)
         cg = NO_CG if cg_offset_m is None else tuple(float(c) for c in np.asarray(cg_offset_m, dtype=float).ravel())
         if len(cg) != 2 or not all(math.isfinite(c) for c in cg):
             raise ConfigError(f"cg_offset_m must be 2 finite numbers (c_x, c_y) in m, got {cg_offset_m!r}")
