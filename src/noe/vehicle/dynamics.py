@@ -55,6 +55,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.extending import register_jitable
 
 from noe.vehicle.params import (
     N_CONTROL,
@@ -86,6 +87,14 @@ ZERO_BIAS = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 (m_p, m_q, m_r) in body axes (rad/s²)."""
 N_BIAS = 6
 """Length of the ``bias`` argument."""
+
+
+@register_jitable
+def heave_thrust(thrust, k_w, w_air):
+    """The main-rotor thrust (m/s²) acting at air-relative body-down velocity ``w_air`` (m/s) with heave damping
+    ``k_w`` (s/m): T·(1 + k_w·w_air), not below 0 — a climb (w_air < 0) loses thrust through the inflow.  The one
+    formula of the model (``HelicopterParams.k_w``) and of the truth's rotor (``noe.world.truth.RotorAero``)."""
+    return max(0.0, thrust * (1.0 + k_w * w_air))
 
 
 def _f_core(x, uc, pars, wind, bias=ZERO_BIAS):
@@ -140,8 +149,8 @@ def _f_core(x, uc, pars, wind, bias=ZERO_BIAS):
     kds = kD * math.sqrt(ua * ua + va * va + wa * wa)
     kw = pars.k_w
     if kw != 0.0:
-        # Heave damping of the rotor: T·max(0, 1 + k_w w_a); skipped at k_w = 0 (bit-identical results).
-        T = T * max(0.0, 1.0 + kw * wa)
+        # Heave damping of the rotor (heave_thrust); skipped at k_w = 0 (bit-identical results).
+        T = heave_thrust(T, kw, wa)
 
     # Rotor forces (body, per unit mass).
     Fx = T * cR * sP
@@ -393,7 +402,7 @@ def _jac_core(x, uc, pars, wind, J, bias=ZERO_BIAS):
                     J[X_W, col] += fz * dwa
                     J[X_P, col] += hR * fy * dwa / Jxx
                     J[X_Q, col] += -hR * fx * dwa / Jyy
-        T = T * c_heave
+        T = heave_thrust(T, kw, wa)
     dFx_T = c_heave * cR * sP
     dFx_R = -T * sR * sP
     dFx_P = T * cR * cP

@@ -84,6 +84,7 @@ import numpy as np
 from noe.errors import ConfigError
 from noe.sim.plant import step_inputs
 from noe.vehicle import Control, HelicopterParams
+from noe.vehicle.dynamics import heave_thrust
 from noe.vehicle.kernels import NU, NX, ZERO_WIND, f, rk4_step
 from noe.vehicle.params import U_THP, U_THR, U_TMR, X_P, X_Q, X_R, X_U, X_V, X_W
 from noe.world.atmosphere import Atmosphere
@@ -203,7 +204,7 @@ def truth_f(x, u, pars, wind, gust_rate, rotor, cg):
                        + cphi * cth * wd)
         uc[U_THP] = u[U_THP] - k_mu * ua + k_q * (x[X_Q] - gust_rate[1])
         uc[U_THR] = u[U_THR] - k_mu * va - k_q * (x[X_P] - gust_rate[0])
-        uc[U_TMR] = max(0.0, u[U_TMR] * (1.0 + k_w * wa))
+        uc[U_TMR] = heave_thrust(u[U_TMR], k_w, wa)
     fk = f(x, uc, pars, wind)
     cx = cg[0]
     cy = cg[1]
