@@ -4,16 +4,22 @@ The ray cast (one implementation, :func:`march_rays`, for this LIDAR and any
 other ray sensor — the radar altimeter can call it with one beam):
 
 * on a grid surface (:class:`~noe.terrain.local.LocalTerrain`, the flight's
-  terrain) a compiled kernel marches every beam by *safe steps*: with
-  L = |d_d| + G·|d_h| a bound on |dg/dr| of the clearance
-  g(r) = altitude − T (G bounds |∇T|: the uniform B-spline's derivative is a
-  quadratic spline whose coefficients are the coefficient differences / h,
-  so |∂T/∂n| ≤ max|Δ_n c|/h and likewise east; G is taken over the 8 × 8-cell
-  tile of the current point and its neighbours, and a step never leaves them),
-  no crossing lies within g/L of a point of clearance g; the step is
-  max(g/L, ``step_min_m``), so a crossing is missed only by terrain thinner
-  than ``step_min_m`` (1 m).  The first step to g ≤ 0 is refined by the
-  Illinois method to a bracket of ``tol_m``;
+  terrain) a compiled kernel walks each beam through the spline's cells,
+  each split in ``HULL_SPLIT`` × ``HULL_SPLIT`` sub-cells (Amanatides–Woo
+  traversal).  On a sub-cell the surface is one bicubic polynomial; its
+  Bézier control points (the cell's B-spline coefficients through the
+  B-spline → Bézier matrix, then restricted to the sub-cell by blossoming)
+  bound it: T ≤ max b (convex hull) and |∂T/∂n| ≤ 3 max|Δ_n b| / w (the
+  derivative's control points; east alike; w the sub-cell's width), so
+  |∇T| ≤ G.  Where the beam stays above the hull to the sub-cell's exit, or
+  its clearance g(r) = altitude − T cannot fall (f = d_d + G·|d_h| ≤ 0, a
+  climbing beam), the sub-cell is crossed without evaluating T.  Otherwise
+  the beam marches by *safe steps* max(g/f, ``step_min_m``): no crossing lies
+  within g/f of a point of clearance g, so one is missed only by terrain
+  thinner than ``step_min_m`` (1 m).  The first step to g ≤ 0 is refined by
+  the Illinois method to a bracket of ``tol_m``.  On the Mt. Adams DTED0 +
+  error truth this takes about 7 spline evaluations a beam (a bound over
+  8 × 8-cell tiles, which this kernel replaced, took 15 and 1.9× the time);
 * on any other :class:`~noe.terrain.surface.TerrainSurface` (analytic
   surfaces) the same march in numpy with fixed steps of ``step_min_m`` (the
   reference the kernel is tested against);
@@ -76,16 +82,40 @@ KIND_WIRE = 3
 # ---------------------------------------------------------------- the ray marcher
 
 @numba.njit(cache=True)
-def _march_grid(coef, x0, y0, h, nx, ny, tile_bound, tile, origins, dirs, r_min, r_max, step_min, tol, out):
+def _refine_crossing(coef, x0, y0, inv_h, imax, jmax, on, oe, od, dn, de, dd, lo, hi, glo, ghi, tol):
+    """Illinois (modified regula falsi) on [lo, hi] with clearance glo > 0 >= ghi, to a bracket of tol (m)."""
+    side = 0
+    while hi - lo > tol:
+        mid = (lo * ghi - hi * glo) / (ghi - glo) if ghi != glo else 0.5 * (lo + hi)
+        if not (lo < mid < hi):
+            mid = 0.5 * (lo + hi)
+        gm = -(od + mid * dd) - spline_value(coef, x0, y0, inv_h, imax, jmax, on + mid * dn, oe + mid * de)
+        if gm > 0.0:
+            lo, glo = mid, gm
+            if side == 1:
+                ghi *= 0.5
+            side = 1
+        else:
+            hi, ghi = mid, gm
+            if side == -1:
+                glo *= 0.5
+            side = -1
+        if gm == 0.0 or abs(gm) < 1e-9:
+            lo = hi = mid
+    return 0.5 * (lo + hi)
+
+
+@numba.njit(cache=True)
+def _march_grid(coef, x0, y0, h, nx, ny, split, top, slope, origins, dirs, r_min, r_max, step_min, tol, out):
     inv_h = 1.0 / h
     imax, jmax = nx - 2, ny - 2
     x1, y1 = x0 + (nx - 1) * h, y0 + (ny - 1) * h
-    reach = tile * h  # a step moving at most this far horizontally stays in the 3 × 3 tiles about its start
+    hs = h / split  # the sub-cells' side
+    last_i, last_j = top.shape[0] - 1, top.shape[1] - 1
     for k in range(origins.shape[0]):
         on, oe, od = origins[k, 0], origins[k, 1], origins[k, 2]
         dn, de, dd = dirs[k, 0], dirs[k, 1], dirs[k, 2]
         dh = math.sqrt(dn * dn + de * de)
-        max_step = reach / dh if dh > 0.0 else r_max
         out[k] = math.nan
         r = r_min
         n, e = on + r * dn, oe + r * de
@@ -94,80 +124,117 @@ def _march_grid(coef, x0, y0, h, nx, ny, tile_bound, tile, origins, dirs, r_min,
         g = -(od + r * dd) - spline_value(coef, x0, y0, inv_h, imax, jmax, n, e)
         if g <= 0.0:
             continue
-        while r < r_max:
-            lip = abs(dd) + tile_bound[int((n - x0) * inv_h) // tile, int((e - y0) * inv_h) // tile] * dh
-            step = min(g / lip, max_step) if lip > 0.0 else max_step
-            r_prev, g_prev = r, g
-            r = min(r + max(step, step_min), r_max)
-            n, e = on + r * dn, oe + r * de
-            if not (x0 <= n <= x1 and y0 <= e <= y1):
-                break
-            g = -(od + r * dd) - spline_value(coef, x0, y0, inv_h, imax, jmax, n, e)
-            if g <= 0.0:
-                # Illinois (modified regula falsi) on [r_prev, r], g_prev > 0 >= g, to a bracket of tol.
-                lo, hi, glo, ghi = r_prev, r, g_prev, g
-                side = 0
-                while hi - lo > tol:
-                    mid = (lo * ghi - hi * glo) / (ghi - glo) if ghi != glo else 0.5 * (lo + hi)
-                    if not (lo < mid < hi):
-                        mid = 0.5 * (lo + hi)
-                    gm = (-(od + mid * dd)
-                          - spline_value(coef, x0, y0, inv_h, imax, jmax, on + mid * dn, oe + mid * de))
-                    if gm > 0.0:
-                        lo, glo = mid, gm
-                        if side == 1:
-                            ghi *= 0.5
-                        side = 1
-                    else:
-                        hi, ghi = mid, gm
-                        if side == -1:
-                            glo *= 0.5
-                        side = -1
-                    if gm == 0.0 or abs(gm) < 1e-9:
-                        lo = hi = mid
-                out[k] = 0.5 * (lo + hi)
-                break
+        known = True  # g is the clearance at r (False after a sub-cell skipped without evaluating it)
+        # Amanatides–Woo traversal of the sub-cells: rx, ry the ranges of the next north / east boundary.
+        i = min(max(int((n - x0) / hs), 0), last_i)
+        j = min(max(int((e - y0) / hs), 0), last_j)
+        r_end = r_max
+        if dn > 0.0:
+            r_end = min(r_end, (x1 - on) / dn)
+            rx, drx, si = (x0 + (i + 1) * hs - on) / dn, hs / dn, 1
+        elif dn < 0.0:
+            r_end = min(r_end, (x0 - on) / dn)
+            rx, drx, si = (x0 + i * hs - on) / dn, -hs / dn, -1
+        else:
+            rx, drx, si = math.inf, 0.0, 0
+        if de > 0.0:
+            r_end = min(r_end, (y1 - oe) / de)
+            ry, dry, sj = (y0 + (j + 1) * hs - oe) / de, hs / de, 1
+        elif de < 0.0:
+            r_end = min(r_end, (y0 - oe) / de)
+            ry, dry, sj = (y0 + j * hs - oe) / de, -hs / de, -1
+        else:
+            ry, dry, sj = math.inf, 0.0, 0
+        while r < r_end:
+            r_exit = max(min(rx, ry, r_end), r)
+            fall = dd + slope[i, j] * dh  # the fastest the clearance can fall along the beam here (m/m)
+            # The beam's lowest altitude up to the exit against the sub-cell's highest terrain.
+            if fall > 0.0 and -(od + (r_exit * dd if dd > 0.0 else r * dd)) <= top[i, j]:
+                if not known:
+                    g = -(od + r * dd) - spline_value(coef, x0, y0, inv_h, imax, jmax, on + r * dn, oe + r * de)
+                    known = True
+                    if g <= 0.0:  # round-off at a boundary the skipped sub-cell's hull cleared
+                        out[k] = r
+                        break
+                inv_fall = 1.0 / fall
+                while r < r_exit:
+                    r_prev, g_prev = r, g
+                    r = min(r + max(g * inv_fall, step_min), r_exit)
+                    g = -(od + r * dd) - spline_value(coef, x0, y0, inv_h, imax, jmax, on + r * dn, oe + r * de)
+                    if g <= 0.0:
+                        out[k] = _refine_crossing(coef, x0, y0, inv_h, imax, jmax, on, oe, od, dn, de, dd,
+                                                  r_prev, r, g_prev, g, tol)
+                        break
+                    if -(od + (r_exit * dd if dd > 0.0 else r * dd)) > top[i, j]:
+                        break  # above the hull for the rest of the sub-cell
+                if out[k] == out[k]:
+                    break
+                if r < r_exit:
+                    known = False
+            else:
+                known = False
+            r = r_exit
+            if rx <= ry:
+                i += si
+                rx += drx
+                if i < 0 or i > last_i:
+                    break
+            else:
+                j += sj
+                ry += dry
+                if j < 0 or j > last_j:
+                    break
 
 
-TILE_CELLS = 8
-"""Side (cells) of the tiles whose gradient bounds set the safe march's steps (module docstring)."""
+HULL_SPLIT = 2
+"""Sub-cells per spline cell and axis whose Bézier hulls bound the terrain for the march (module docstring)."""
+
+_TO_BEZIER = np.array([[1.0, 4.0, 1.0, 0.0], [0.0, 4.0, 2.0, 0.0], [0.0, 2.0, 4.0, 0.0], [0.0, 1.0, 4.0, 1.0]]) / 6.0
+"""A uniform cubic B-spline piece's four coefficients → its Bézier control points on the cell [0, 1]."""
 
 
-def gradient_bounds(terrain: LocalTerrain, tile: int = TILE_CELLS) -> np.ndarray:
-    """Upper bounds of |∇T| (dimensionless) over each tile of ``tile`` × ``tile`` cells and its 8 neighbours.
+def _bezier_restriction(a: float, b: float) -> np.ndarray:
+    """(4, 4): a cubic's Bézier control points on [0, 1] → those of its piece on [a, b] ⊂ [0, 1] (blossoming:
+    row m is the polar form at (a, …, a, b, …, b) with m b's, in Bernstein weights of the points)."""
+    out = np.zeros((4, 4))
+    for m in range(4):
+        # f[a^(3-m), b^m] = Σ_q P_q · (coefficient of Bernstein q in the product of m (b) and 3-m (a) linear blossoms)
+        poly = np.array([1.0])
+        for v in [a] * (3 - m) + [b] * m:
+            poly = np.convolve(poly, [1.0 - v, v])  # one argument's (1 − v, v) weights on the points' indices
+        out[m] = poly
+    return out
 
-    From the B-spline coefficient differences: on cell (i, j) |∂T/∂n| ≤
-    max |c[a+1, b] − c[a, b]| / h over a = i … i+2, b = j … j+3 (and east alike).
+
+def terrain_hulls(terrain: LocalTerrain, split: int = HULL_SPLIT) -> tuple[np.ndarray, np.ndarray]:
+    """(top, slope), per sub-cell (``split`` × ``split`` per spline cell): an upper bound of the terrain
+    (m) and of |∇T| (m/m), from the Bézier control points of the sub-cell's bicubic piece.
+
+    Shapes ((nx − 1)·split, (ny − 1)·split); sub-cell (p, q) covers
+    [x0 + p·h/split, x0 + (p+1)·h/split] × [y0 + q·h/split, …].
     """
-    from numpy.lib.stride_tricks import sliding_window_view
-    from scipy.ndimage import maximum_filter
-
     grid = terrain._grid
     c = grid.coef
-    dn = np.abs(np.diff(c, axis=0)) / grid.spacing  # (nx+1, ny+2)
-    de = np.abs(np.diff(c, axis=1)) / grid.spacing  # (nx+2, ny+1)
-    cells = (grid.shape[0] - 1, grid.shape[1] - 1)
-    cell_n = sliding_window_view(dn, (3, 4)).max(axis=(2, 3))  # (nx-1, ny-1): cell (i, j) ← rows i…i+2, cols j…j+3
-    cell_e = sliding_window_view(de, (4, 3)).max(axis=(2, 3))
-    cell = np.hypot(cell_n, cell_e)
-    tiles = (-(-grid.shape[0] // tile), -(-grid.shape[1] // tile))  # cover every node (last row/col too)
-    padded = np.zeros((tiles[0] * tile, tiles[1] * tile))
-    padded[: cells[0], : cells[1]] = cell
-    padded[cells[0]:, : cells[1]] = cell[-1:, :]
-    padded[:, cells[1]:] = padded[:, cells[1] - 1 : cells[1]]
-    per_tile = padded.reshape(tiles[0], tile, tiles[1], tile).max(axis=(1, 3))
-    return np.ascontiguousarray(maximum_filter(per_tile, size=3, mode="nearest"))
+    nx, ny = grid.shape
+    pieces = [_bezier_restriction(k / split, (k + 1) / split) @ _TO_BEZIER for k in range(split)]
+    w = np.lib.stride_tricks.sliding_window_view(c, (4, 4))[: nx - 1, : ny - 1]  # (cells, cells, 4, 4)
+    sub = np.einsum("pak,ijkl,qbl->ipjqab", np.stack(pieces), w, np.stack(pieces))
+    sub = sub.reshape((nx - 1) * split, (ny - 1) * split, 4, 4)
+    step = grid.spacing / split
+    d_n = 3.0 * np.abs(np.diff(sub, axis=2)).max(axis=(2, 3)) / step  # a cubic Bézier's derivative: 3 Δb / width
+    d_e = 3.0 * np.abs(np.diff(sub, axis=3)).max(axis=(2, 3)) / step
+    return np.ascontiguousarray(sub.max(axis=(2, 3))), np.ascontiguousarray(np.hypot(d_n, d_e))
 
 
-_BOUNDS: dict[int, tuple[object, np.ndarray]] = {}
+_HULLS: dict[int, tuple[object, tuple[np.ndarray, np.ndarray]]] = {}
 
 
-def _cached_bounds(terrain: LocalTerrain) -> np.ndarray:
+def _cached_hulls(terrain: LocalTerrain) -> tuple[np.ndarray, np.ndarray]:
     key = id(terrain._grid)
-    hit = _BOUNDS.get(key)
+    hit = _HULLS.get(key)
     if hit is None or hit[0] is not terrain._grid:
-        hit = (terrain._grid, gradient_bounds(terrain))
-        _BOUNDS[key] = hit
+        hit = (terrain._grid, terrain_hulls(terrain))
+        _HULLS[key] = hit
     return hit[1]
 
 
@@ -188,8 +255,9 @@ def march_rays(terrain, origins_ned, directions_ned, r_max: float, *, r_min: flo
     out = np.empty(o.shape[0])
     if isinstance(terrain, LocalTerrain):
         grid = terrain._grid
-        _march_grid(grid.coef, grid.x0, grid.y0, grid.spacing, grid.shape[0], grid.shape[1], _cached_bounds(terrain),
-                    TILE_CELLS, o, d, float(r_min), float(r_max), float(step_min_m), float(tol_m), out)
+        top, slope = _cached_hulls(terrain)
+        _march_grid(grid.coef, grid.x0, grid.y0, grid.spacing, grid.shape[0], grid.shape[1], HULL_SPLIT, top, slope,
+                    o, d, float(r_min), float(r_max), float(step_min_m), float(tol_m), out)
         return out
     return _march_generic(terrain, o, d, float(r_min), float(r_max), float(step_min_m), float(tol_m))
 
