@@ -95,6 +95,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import numba
 import numpy as np
 
 from noe.errors import ConfigError
@@ -175,6 +176,23 @@ TREND_M = 20.0
 """Length of seen path (m) whose slope :meth:`SightLimit.hold_seen_trend` carries on past the seen distance."""
 
 
+@numba.njit(cache=True)
+def _upper_hull(t, g, hull) -> int:
+    """Upper concave hull of the points (t_k, g_k), t increasing (Andrew's monotone chain): its vertex indices
+    into ``hull[:count]``, returns count."""
+    m = 0
+    for k in range(len(g)):
+        while m >= 2:
+            i, j = hull[m - 2], hull[m - 1]
+            if (g[j] - g[i]) * (t[k] - t[i]) <= (g[k] - g[i]) * (t[j] - t[i]):
+                m -= 1  # j lies on or below the chord i–k
+            else:
+                break
+        hull[m] = k
+        m += 1
+    return m
+
+
 class SightLimit:
     """The sight cap of the speed profile (module docstring): v ≤ d_seen / (Δh / w_c + τ).
 
@@ -219,15 +237,8 @@ class SightLimit:
             out = np.max(h[None, :] - 0.5 * self.push_mps2 * lag * lag, axis=1)
         if self.pull_mps2 is not None:
             g = out - 0.5 * self.pull_mps2 * t * t
-            hull = [0]
-            for k in range(1, len(g)):  # upper hull, points in increasing t
-                while len(hull) >= 2:
-                    i, j = hull[-2], hull[-1]
-                    if (g[j] - g[i]) * (t[k] - t[i]) <= (g[k] - g[i]) * (t[j] - t[i]):
-                        hull.pop()  # j lies on or below the chord i–k
-                    else:
-                        break
-                hull.append(k)
+            hull = np.empty(len(g), dtype=np.int64)
+            hull = hull[: _upper_hull(t, g, hull)]
             out = np.interp(t, t[hull], g[hull]) + 0.5 * self.pull_mps2 * t * t
             out = np.maximum(out, h)  # rounding only: the hull is ≥ g
         return out

@@ -112,8 +112,10 @@ def _march_grid(coef, x0, y0, h, nx, ny, split, top, slope, origins, dirs, r_min
     x1, y1 = x0 + (nx - 1) * h, y0 + (ny - 1) * h
     hs = h / split  # the sub-cells' side
     last_i, last_j = top.shape[0] - 1, top.shape[1] - 1
-    for k in range(origins.shape[0]):
-        on, oe, od = origins[k, 0], origins[k, 1], origins[k, 2]
+    shared = origins.shape[0] == 1  # one origin row for every ray
+    for k in range(dirs.shape[0]):
+        row = 0 if shared else k
+        on, oe, od = origins[row, 0], origins[row, 1], origins[row, 2]
         dn, de, dd = dirs[k, 0], dirs[k, 1], dirs[k, 2]
         dh = math.sqrt(dn * dn + de * de)
         out[k] = math.nan
@@ -218,7 +220,7 @@ def terrain_hulls(terrain: LocalTerrain, split: int = HULL_SPLIT) -> tuple[np.nd
     nx, ny = grid.shape
     pieces = [_bezier_restriction(k / split, (k + 1) / split) @ _TO_BEZIER for k in range(split)]
     w = np.lib.stride_tricks.sliding_window_view(c, (4, 4))[: nx - 1, : ny - 1]  # (cells, cells, 4, 4)
-    sub = np.einsum("pak,ijkl,qbl->ipjqab", np.stack(pieces), w, np.stack(pieces))
+    sub = np.einsum("pak,ijkl,qbl->ipjqab", np.stack(pieces), w, np.stack(pieces), optimize=True)
     sub = sub.reshape((nx - 1) * split, (ny - 1) * split, 4, 4)
     step = grid.spacing / split
     d_n = 3.0 * np.abs(np.diff(sub, axis=2)).max(axis=(2, 3)) / step  # a cubic Bézier's derivative: 3 Δb / width
@@ -246,19 +248,21 @@ def march_rays(terrain, origins_ned, directions_ned, r_max: float, *, r_min: flo
     surfaces the numpy fixed-step march (module docstring); crossings are
     bisected to ``tol_m`` (m).  Rays start at ``r_min`` (m).
     """
-    o = np.ascontiguousarray(np.atleast_2d(np.asarray(origins_ned, dtype=np.float64)))
-    d = np.ascontiguousarray(np.atleast_2d(np.asarray(directions_ned, dtype=np.float64)))
+    o = np.atleast_2d(np.asarray(origins_ned, dtype=np.float64))
+    d = np.atleast_2d(np.asarray(directions_ned, dtype=np.float64))
+    if o.shape[-1] != 3 or d.shape[-1] != 3 or o.ndim != 2 or d.ndim != 2:
+        raise ConfigError(f"ray origins and directions must be (M, 3) NED, got {o.shape} and {d.shape}")
     o, d = np.broadcast_arrays(o, d)
-    o, d = np.ascontiguousarray(o), np.ascontiguousarray(d)
-    if o.shape[-1] != 3:
-        raise ConfigError(f"ray origins and directions must be (M, 3) NED, got {o.shape}")
-    out = np.empty(o.shape[0])
+    d = np.ascontiguousarray(d)
+    out = np.empty(d.shape[0])
     if isinstance(terrain, LocalTerrain):
         grid = terrain._grid
         top, slope = _cached_hulls(terrain)
+        origin_rows = np.ascontiguousarray(o[:1] if o.strides[0] == 0 else o)  # one row: every ray from it
         _march_grid(grid.coef, grid.x0, grid.y0, grid.spacing, grid.shape[0], grid.shape[1], HULL_SPLIT, top, slope,
-                    o, d, float(r_min), float(r_max), float(step_min_m), float(tol_m), out)
+                    origin_rows, d, float(r_min), float(r_max), float(step_min_m), float(tol_m), out)
         return out
+    o = np.ascontiguousarray(o)
     return _march_generic(terrain, o, d, float(r_min), float(r_max), float(step_min_m), float(tol_m))
 
 
