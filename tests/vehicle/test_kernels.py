@@ -70,6 +70,21 @@ def test_compiled_rk4_sens_step_equals_reference(wind, dt):
         assert _rel(S[:, 12:], Bd) < 1e-12
 
 
+@pytest.mark.parametrize("wind", WINDS)
+def test_jacobian_step_is_the_sensitivity_step_from_identity_bit_for_bit(wind):
+    """The prediction's step (first stage's product skipped, buffers reused) against rk4_sens_step from [I | 0]."""
+    rng = np.random.default_rng(15)
+    work = kernels.rk4_work()
+    for _ in range(50):
+        x, u = random_point(rng)
+        out, S = np.empty(12), _identity_s()
+        kernels.rk4_sens_step(x, u, 0.05, P.packed, _wind(wind), out, S)
+        out2, AB = np.empty(12), np.full((12, 16), np.nan)  # AB's entry values are not read
+        kernels.rk4_jacobian_step(x, u, 0.05, P.packed, _wind(wind), out2, AB, work)
+        np.testing.assert_array_equal(out2, out)
+        np.testing.assert_array_equal(AB, S)
+
+
 def test_compiled_sensitivity_chains_over_sub_steps():
     """Two half steps from [I | 0] give the reference's n_sub = 2 derivatives (S is advanced, not reset)."""
     rng = np.random.default_rng(13)

@@ -32,7 +32,7 @@ import numpy as np
 
 from noe.control.prediction import OUTPUT_SIGN, OUTPUT_STATE, Prediction, output_rows
 from noe.vehicle import HelicopterParams
-from noe.vehicle.kernels import NU, NX, NXU, ZERO_BIAS, ZERO_WIND, rk4_sens_step, rk4_step
+from noe.vehicle.kernels import NU, NX, NXU, ZERO_BIAS, ZERO_WIND, rk4_jacobian_step, rk4_step, rk4_work
 
 _N_OUT = len(OUTPUT_STATE)
 
@@ -48,6 +48,7 @@ def _kernel(x0, U0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, X,
     """
     N = U0.shape[0]
     n_alpha = M.shape[1]
+    work = rk4_work()
     for i in range(NX):
         X[0, i] = x0[i]
     for i in range(NX):
@@ -56,11 +57,7 @@ def _kernel(x0, U0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_live, X,
     for k in range(N):
         # --- x_{k+1} and [A_k | B_k] = ∂x_{k+1}/∂(x_k, u_k): RK4 with sensitivities from [I | 0]
         Sa = AB[k]
-        for i in range(NX):
-            for j in range(NXU):
-                Sa[i, j] = 0.0
-            Sa[i, i] = 1.0
-        rk4_sens_step(X[k], U0[k], h, pars, wind, X[k + 1], Sa, bias)
+        rk4_jacobian_step(X[k], U0[k], h, pars, wind, X[k + 1], Sa, work, bias)
         # --- M_{k+1} = A_k M_k + B_k G_k on the live columns ----------------
         live = n_live[k]
         for i in range(NX):
@@ -101,6 +98,7 @@ def _kernel_inner(x0, V0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_li
     N = V0.shape[0]
     n_alpha = M.shape[1]
     nz = z_index.shape[0]
+    work = rk4_work()
     fed = np.zeros(NU, dtype=np.bool_)  # channels the inner loop feeds back into
     for c in range(NU):
         for z in range(nz):
@@ -118,11 +116,7 @@ def _kernel_inner(x0, V0, h, pars, wind, g_ptr, g_row, g_col, g_val, order, n_li
                 acc -= K[c, z] * (X[k, z_index[z]] - z_trim[z])
             U[k, c] = acc
         Sa = AB[k]
-        for i in range(NX):
-            for j in range(NXU):
-                Sa[i, j] = 0.0
-            Sa[i, i] = 1.0
-        rk4_sens_step(X[k], U[k], h, pars, wind, X[k + 1], Sa, bias)
+        rk4_jacobian_step(X[k], U[k], h, pars, wind, X[k + 1], Sa, work, bias)
         live = n_live[k]
         # --- W_k = G_k − K E M_k on the live columns (permuted order); zero gains skipped -------
         for c in range(NU):

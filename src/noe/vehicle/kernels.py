@@ -20,6 +20,8 @@ nominal (:mod:`noe.control.nominal`) all step the helicopter through these.
 
   Starting from S = [I | 0] a step gives S⁺ = [A_d | B_d], the exact
   derivatives of the discrete map; chained over sub-steps it stays exact.
+  ``rk4_jacobian_step`` is that start for the MPC's prediction: K_1 = A_1 [I | 0] + [0 | B_1] is taken
+  as J_1 (no product; the same bits) and the stage buffers are the caller's.
 
 Compiled with ``numba.njit(cache=True)`` and without ``fastmath``: every
 floating-point operation is done in the order written, as the interpreter does
@@ -122,36 +124,41 @@ def ground_velocity(x):
 
 
 @numba.njit(cache=True)
-def rk4_sens_step(x, u, h, pars, wind, out, S, bias=ZERO_BIAS):
-    """Write into ``out`` (12,) the RK4 step of ``h`` s from ``x`` and advance ``S`` (12 × 16) in place.
-
-    On entry S = ∂x/∂(x₀, u), on return S = ∂out/∂(x₀, u) (see the module
-    docstring); pass S = [I | 0] to get [A_d | B_d] of this step.  ``out`` may be ``x``.
-    """
+def _rk4_sens(x, u, h, pars, wind, out, S, bias, from_identity, k, K, xk, Sk, J):
+    """The RK4 step with sensitivities (module docstring) on the work buffers k (4, 12), K (4, 12, 16),
+    xk (12,), Sk (12, 16), J (12, 16).  ``from_identity``: S = [I | 0] on entry (its values are not read),
+    so the first stage's K_1 = A_1 [I | 0] + [0 | B_1] is J_1 itself — the same numbers as the product, bit
+    for bit (a sum of J_1's entry and exact zeros) — and S⁺ is written, not added to."""
     h2 = 0.5 * h
     h6 = h / 6.0
-    k = np.empty((4, NX))  # stage derivatives k_i
-    K = np.empty((4, NX, NXU))  # stage sensitivity derivatives K_i
-    xk = np.empty(NX)  # stage point
-    Sk = np.empty((NX, NXU))  # stage sensitivity
-    J = np.empty((NX, NXU))  # [A_i | B_i]
     for stage in range(4):
         if stage == 0:
             for i in range(NX):
                 xk[i] = x[i]
-                for j in range(NXU):
-                    Sk[i, j] = S[i, j]
+                if not from_identity:
+                    for j in range(NXU):
+                        Sk[i, j] = S[i, j]
         else:
             c = h if stage == 3 else h2
             for i in range(NX):
                 xk[i] = x[i] + c * k[stage - 1, i]
-                for j in range(NXU):
-                    Sk[i, j] = S[i, j] + c * K[stage - 1, i, j]
+                if from_identity:
+                    for j in range(NXU):
+                        Sk[i, j] = c * K[stage - 1, i, j]
+                    Sk[i, i] += 1.0
+                else:
+                    for j in range(NXU):
+                        Sk[i, j] = S[i, j] + c * K[stage - 1, i, j]
         fk = f(xk, u, pars, wind, bias)
         for i in range(NX):
             k[stage, i] = fk[i]
         J[:, :] = 0.0
         jac(xk, u, pars, wind, J, bias)
+        if stage == 0 and from_identity:
+            for i in range(NX):
+                for j in range(NXU):
+                    K[0, i, j] = J[i, j]
+            continue
         # K_i = A_i Sk + [0 | B_i], row by row over the non-zeros of A_i (about half are zero).
         for i in range(NX):
             for j in range(NX):
@@ -166,11 +173,41 @@ def rk4_sens_step(x, u, h, pars, wind, out, S, bias=ZERO_BIAS):
     for i in range(NX):
         out[i] = x[i] + h6 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
         for j in range(NXU):
-            S[i, j] += h6 * (K[0, i, j] + 2.0 * K[1, i, j] + 2.0 * K[2, i, j] + K[3, i, j])
+            step = h6 * (K[0, i, j] + 2.0 * K[1, i, j] + 2.0 * K[2, i, j] + K[3, i, j])
+            if from_identity:
+                S[i, j] = (1.0 if i == j else 0.0) + step
+            else:
+                S[i, j] += step
+
+
+@numba.njit(cache=True)
+def rk4_work():
+    """The stage buffers of :func:`rk4_jacobian_step`, allocated once by a caller that steps many times."""
+    return np.empty((4, NX)), np.empty((4, NX, NXU)), np.empty(NX), np.empty((NX, NXU)), np.empty((NX, NXU))
+
+
+@numba.njit(cache=True)
+def rk4_sens_step(x, u, h, pars, wind, out, S, bias=ZERO_BIAS):
+    """Write into ``out`` (12,) the RK4 step of ``h`` s from ``x`` and advance ``S`` (12 × 16) in place.
+
+    On entry S = ∂x/∂(x₀, u), on return S = ∂out/∂(x₀, u) (see the module
+    docstring); pass S = [I | 0] to get [A_d | B_d] of this step.  ``out`` may be ``x``.
+    """
+    k, K, xk, Sk, J = rk4_work()
+    _rk4_sens(x, u, h, pars, wind, out, S, bias, False, k, K, xk, Sk, J)
+
+
+@numba.njit(cache=True)
+def rk4_jacobian_step(x, u, h, pars, wind, out, AB, work, bias=ZERO_BIAS):
+    """Write into ``out`` (12,) the RK4 step of ``h`` s from ``x`` and into ``AB`` (12 × 16) its
+    [A_d | B_d]: :func:`rk4_sens_step` from S = [I | 0], bit for bit, without the first stage's product
+    and on the caller's ``work`` (:func:`rk4_work`).  ``out`` may be ``x``."""
+    k, K, xk, Sk, J = work
+    _rk4_sens(x, u, h, pars, wind, out, AB, bias, True, k, K, xk, Sk, J)
 
 
 __all__ = [
-    "f", "jac", "rk4_step", "rk4_sens_step", "KernelParams", "ZERO_BIAS", "ZERO_WIND",
+    "f", "jac", "rk4_step", "rk4_sens_step", "rk4_jacobian_step", "rk4_work", "KernelParams", "ZERO_BIAS", "ZERO_WIND",
     "NX", "NU", "NXU", "X_U", "X_V", "X_W", "X_P", "X_Q", "X_R", "X_PHI", "X_THETA", "X_PSI",
     "X_N", "X_E", "X_D", "U_TMR", "U_THR", "U_THP", "U_TTR",
 ]
