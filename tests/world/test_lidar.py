@@ -98,22 +98,22 @@ def test_compiled_march_matches_the_numpy_reference():
 
 def test_sub_cell_hulls_are_exact_on_a_plane():
     # A bicubic spline reproduces a plane; the Bézier points of a plane lie on it, so each sub-cell's top is the
-    # plane's value at its highest corner and the slope bound is |∇T| itself.
+    # plane's value at its highest corner and both bounds of each partial derivative are the plane's slope.
     slope, uphill = math.radians(12.0), math.radians(30.0)
     grid = _grid_of(Ramp(slope, uphill, BASE, bounds=BOUNDS))
-    top, bound = terrain_hulls(grid, split=2)
+    top, rates = terrain_hulls(grid, split=2)
     w = GRID.spacing_m / 2
     gn, ge = math.tan(slope) * math.cos(uphill), math.tan(slope) * math.sin(uphill)  # both > 0: the far corner
     p, q = np.meshgrid(np.arange(top.shape[0]), np.arange(top.shape[1]), indexing="ij")
     expect = BASE + gn * (GRID.n0_m + (p + 1) * w) + ge * (GRID.e0_m + (q + 1) * w)
     assert np.max(np.abs(top - expect)) < 1e-9
-    assert np.max(np.abs(bound - math.tan(slope))) < 1e-9
+    assert np.max(np.abs(rates - [gn, gn, ge, ge])) < 1e-9
 
 
 def test_sub_cell_hulls_bound_rough_terrain():
     rng = np.random.default_rng(3)
     rough = GRID.surface(BASE + 20.0 * rng.standard_normal(GRID.shape))  # white relief: the spline overshoots
-    top, bound = terrain_hulls(rough, split=2)
+    top, rates = terrain_hulls(rough, split=2)
     n = rng.uniform(BOUNDS[0], BOUNDS[1], 50_000)
     e = rng.uniform(BOUNDS[2], BOUNDS[3], 50_000)
     w = GRID.spacing_m / 2
@@ -123,7 +123,9 @@ def test_sub_cell_hulls_bound_rough_terrain():
     assert np.all(z <= top[p, q] + 1e-9)
     # A bound, not a wall: median slack 10.0 m (whole cells' Bézier hulls 22.5 m, the B-spline coefficients' 118 m).
     assert np.median(top[p, q] - z) < 12.0
-    assert np.all(np.hypot(*rough.gradient(n, e)) <= bound[p, q] + 1e-9)
+    d_n, d_e = rough.gradient(n, e)
+    r = rates[p, q]
+    assert np.all((d_n <= r[:, 0] + 1e-9) & (d_n >= r[:, 1] - 1e-9) & (d_e <= r[:, 2] + 1e-9) & (d_e >= r[:, 3] - 1e-9))
 
 
 class _AsGeneric:

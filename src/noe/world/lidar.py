@@ -9,17 +9,22 @@ other ray sensor — the radar altimeter can call it with one beam):
   traversal).  On a sub-cell the surface is one bicubic polynomial; its
   Bézier control points (the cell's B-spline coefficients through the
   B-spline → Bézier matrix, then restricted to the sub-cell by blossoming)
-  bound it: T ≤ max b (convex hull) and |∂T/∂n| ≤ 3 max|Δ_n b| / w (the
-  derivative's control points; east alike; w the sub-cell's width), so
-  |∇T| ≤ G.  Where the beam stays above the hull to the sub-cell's exit, or
-  its clearance g(r) = altitude − T cannot fall (f = d_d + G·|d_h| ≤ 0, a
-  climbing beam), the sub-cell is crossed without evaluating T.  Otherwise
-  the beam marches by *safe steps* max(g/f, ``step_min_m``): no crossing lies
-  within g/f of a point of clearance g, so one is missed only by terrain
-  thinner than ``step_min_m`` (1 m).  The first step to g ≤ 0 is refined by
-  the Illinois method to a bracket of ``tol_m``.  On the Mt. Adams DTED0 +
-  error truth this takes about 7 spline evaluations a beam (a bound over
-  8 × 8-cell tiles, which this kernel replaced, took 15 and 1.9× the time);
+  bound it: T ≤ max b (convex hull), and ∂T/∂n lies between the least and the
+  greatest of its derivative's control points 3 Δ_n b / w (east alike; w the
+  sub-cell's width).  So along a beam of direction d the clearance
+  g(r) = altitude − T falls at most at f = d_d + max(d_n ∂T/∂n) + max(d_e ∂T/∂e)
+  (each partial at the bound its sign of d picks): a beam running down a slope
+  that falls away ahead has a small f, one running up it a large f.  Where the
+  beam stays above the hull to the sub-cell's exit, or f ≤ 0 (it climbs
+  faster than the terrain can), the sub-cell is crossed without evaluating T.
+  Otherwise the beam marches by *safe steps* max(g/f, ``step_min_m``): no
+  crossing lies within g/f of a point of clearance g, so one is missed only by
+  terrain thinner than ``step_min_m`` (1 m).  The first step to g ≤ 0 is refined
+  by the Illinois method to a bracket of ``tol_m``.  On the Mt. Adams DTED0 +
+  error truth, a flight's scans (rows −25° … +45°) take 0.18 ms each, against
+  0.35 ms with the slope's magnitude |∇T| in f and 0.64 ms with a |∇T| bound
+  over 8 × 8-cell tiles (the kernel before these hulls), the ranges the same
+  to 5e-4 m;
 * on any other :class:`~noe.terrain.surface.TerrainSurface` (analytic
   surfaces) the same march in numpy with fixed steps of ``step_min_m`` (the
   reference the kernel is tested against);
@@ -106,7 +111,7 @@ def _refine_crossing(coef, x0, y0, inv_h, imax, jmax, on, oe, od, dn, de, dd, lo
 
 
 @numba.njit(cache=True)
-def _march_grid(coef, x0, y0, h, nx, ny, split, top, slope, origins, dirs, r_min, r_max, step_min, tol, out):
+def _march_grid(coef, x0, y0, h, nx, ny, split, top, rates, origins, dirs, r_min, r_max, step_min, tol, out):
     inv_h = 1.0 / h
     imax, jmax = nx - 2, ny - 2
     x1, y1 = x0 + (nx - 1) * h, y0 + (ny - 1) * h
@@ -117,7 +122,6 @@ def _march_grid(coef, x0, y0, h, nx, ny, split, top, slope, origins, dirs, r_min
         row = 0 if shared else k
         on, oe, od = origins[row, 0], origins[row, 1], origins[row, 2]
         dn, de, dd = dirs[k, 0], dirs[k, 1], dirs[k, 2]
-        dh = math.sqrt(dn * dn + de * de)
         out[k] = math.nan
         r = r_min
         n, e = on + r * dn, oe + r * de
@@ -149,7 +153,10 @@ def _march_grid(coef, x0, y0, h, nx, ny, split, top, slope, origins, dirs, r_min
             ry, dry, sj = math.inf, 0.0, 0
         while r < r_end:
             r_exit = max(min(rx, ry, r_end), r)
-            fall = dd + slope[i, j] * dh  # the fastest the clearance can fall along the beam here (m/m)
+            # The fastest the clearance can fall along the beam here (m/m): d_d + the terrain's steepest rise
+            # along the beam's horizontal direction, d_n ∂T/∂n + d_e ∂T/∂e with each partial at its bound.
+            fall = (dd + (rates[i, j, 0] * dn if dn > 0.0 else rates[i, j, 1] * dn)
+                    + (rates[i, j, 2] * de if de > 0.0 else rates[i, j, 3] * de))
             # The beam's lowest altitude up to the exit against the sub-cell's highest terrain.
             if fall > 0.0 and -(od + (r_exit * dd if dd > 0.0 else r * dd)) <= top[i, j]:
                 if not known:
@@ -209,10 +216,11 @@ def _bezier_restriction(a: float, b: float) -> np.ndarray:
 
 
 def terrain_hulls(terrain: LocalTerrain, split: int = HULL_SPLIT) -> tuple[np.ndarray, np.ndarray]:
-    """(top, slope), per sub-cell (``split`` × ``split`` per spline cell): an upper bound of the terrain
-    (m) and of |∇T| (m/m), from the Bézier control points of the sub-cell's bicubic piece.
+    """(top, rates), per sub-cell (``split`` × ``split`` per spline cell), from the Bézier control points of the
+    sub-cell's bicubic piece: ``top`` an upper bound of the terrain (m); ``rates[..., :]`` = (max ∂T/∂n,
+    min ∂T/∂n, max ∂T/∂e, min ∂T/∂e) (m/m), bounds of the partial derivatives over the sub-cell.
 
-    Shapes ((nx − 1)·split, (ny − 1)·split); sub-cell (p, q) covers
+    Shapes ((nx − 1)·split, (ny − 1)·split) and that + (4,); sub-cell (p, q) covers
     [x0 + p·h/split, x0 + (p+1)·h/split] × [y0 + q·h/split, …].
     """
     grid = terrain._grid
@@ -223,9 +231,10 @@ def terrain_hulls(terrain: LocalTerrain, split: int = HULL_SPLIT) -> tuple[np.nd
     sub = np.einsum("pak,ijkl,qbl->ipjqab", np.stack(pieces), w, np.stack(pieces), optimize=True)
     sub = sub.reshape((nx - 1) * split, (ny - 1) * split, 4, 4)
     step = grid.spacing / split
-    d_n = 3.0 * np.abs(np.diff(sub, axis=2)).max(axis=(2, 3)) / step  # a cubic Bézier's derivative: 3 Δb / width
-    d_e = 3.0 * np.abs(np.diff(sub, axis=3)).max(axis=(2, 3)) / step
-    return np.ascontiguousarray(sub.max(axis=(2, 3))), np.ascontiguousarray(np.hypot(d_n, d_e))
+    d_n = 3.0 * np.diff(sub, axis=2) / step  # a cubic Bézier's derivative: control points 3 Δb / width
+    d_e = 3.0 * np.diff(sub, axis=3) / step
+    rates = np.stack([d_n.max(axis=(2, 3)), d_n.min(axis=(2, 3)), d_e.max(axis=(2, 3)), d_e.min(axis=(2, 3))], axis=-1)
+    return np.ascontiguousarray(sub.max(axis=(2, 3))), np.ascontiguousarray(rates)
 
 
 _HULLS: dict[int, tuple[object, tuple[np.ndarray, np.ndarray]]] = {}
@@ -257,9 +266,9 @@ def march_rays(terrain, origins_ned, directions_ned, r_max: float, *, r_min: flo
     out = np.empty(d.shape[0])
     if isinstance(terrain, LocalTerrain):
         grid = terrain._grid
-        top, slope = _cached_hulls(terrain)
+        top, rates = _cached_hulls(terrain)
         origin_rows = np.ascontiguousarray(o[:1] if o.strides[0] == 0 else o)  # one row: every ray from it
-        _march_grid(grid.coef, grid.x0, grid.y0, grid.spacing, grid.shape[0], grid.shape[1], HULL_SPLIT, top, slope,
+        _march_grid(grid.coef, grid.x0, grid.y0, grid.spacing, grid.shape[0], grid.shape[1], HULL_SPLIT, top, rates,
                     origin_rows, d, float(r_min), float(r_max), float(step_min_m), float(tol_m), out)
         return out
     o = np.ascontiguousarray(o)
