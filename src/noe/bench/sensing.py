@@ -73,8 +73,15 @@ def _sensing_rows(s: dict) -> list[tuple[str, float | None]]:
 
 
 def _budget(s: dict) -> str:
-    u, b = s["update_ms_median"], s["budget_ms"]
-    return f"budget {b:g} ms: " + ("met" if u <= b else f"not met, {u / b:.1f}x over")
+    """The issue's budget against the update on board and against it with the period's casts (the issue counts
+    the ray casting in)."""
+    b = s["budget_ms"]
+
+    def verdict(u):
+        return "met" if u <= b else f"not met, {u / b:.2f}x over"
+
+    return (f"budget {b:g} ms: on board {verdict(s['update_ms_median'])}; with the casts "
+            f"{verdict(s['update_with_cast_ms_median'])}")
 
 
 def sensing_lines(s: dict) -> list[str]:
