@@ -261,17 +261,21 @@ def march_rays(terrain, origins_ned, directions_ned, r_max: float, *, r_min: flo
     d = np.atleast_2d(np.asarray(directions_ned, dtype=np.float64))
     if o.shape[-1] != 3 or d.shape[-1] != 3 or o.ndim != 2 or d.ndim != 2:
         raise ConfigError(f"ray origins and directions must be (M, 3) NED, got {o.shape} and {d.shape}")
-    o, d = np.broadcast_arrays(o, d)
-    d = np.ascontiguousarray(d)
-    out = np.empty(d.shape[0])
+    if o.shape[0] != d.shape[0] and 1 not in (o.shape[0], d.shape[0]):
+        raise ConfigError(f"ray origins {o.shape} and directions {d.shape} must have one row or the same rows")
+    m = max(o.shape[0], d.shape[0])
+    if o.shape[0] == m and m > 1 and o.strides[0] == 0:
+        o = o[:1]  # a broadcast of one origin: every ray from it
+    d = np.ascontiguousarray(np.broadcast_to(d, (m, 3)) if d.shape[0] != m else d)
+    out = np.empty(m)
     if isinstance(terrain, LocalTerrain):
         grid = terrain._grid
         top, rates = _cached_hulls(terrain)
-        origin_rows = np.ascontiguousarray(o[:1] if o.strides[0] == 0 else o)  # one row: every ray from it
+        origin_rows = np.array(o, order="C")  # one row (every ray from it) or one per ray; a writable copy
         _march_grid(grid.coef, grid.x0, grid.y0, grid.spacing, grid.shape[0], grid.shape[1], HULL_SPLIT, top, rates,
                     origin_rows, d, float(r_min), float(r_max), float(step_min_m), float(tol_m), out)
         return out
-    o = np.ascontiguousarray(o)
+    o = np.ascontiguousarray(np.broadcast_to(o, (m, 3)))
     return _march_generic(terrain, o, d, float(r_min), float(r_max), float(step_min_m), float(tol_m))
 
 
