@@ -111,6 +111,18 @@ def _refine_crossing(coef, x0, y0, inv_h, imax, jmax, on, oe, od, dn, de, dd, lo
 
 
 @numba.njit(cache=True)
+def _axis_walk(o, d, lo, hi, index, width):
+    """One axis of a beam's traversal (origin o, direction component d; the grid [lo, hi] in sub-cells of
+    ``width``, the beam in sub-cell ``index``): (range where it leaves [lo, hi], range of its next sub-cell
+    boundary, range between boundaries, index step); infinities and 0 for a beam across the axis."""
+    if d > 0.0:
+        return (hi - o) / d, (lo + (index + 1) * width - o) / d, width / d, 1
+    if d < 0.0:
+        return (lo - o) / d, (lo + index * width - o) / d, -width / d, -1
+    return math.inf, math.inf, 0.0, 0
+
+
+@numba.njit(cache=True)
 def _march_grid(coef, x0, y0, h, nx, ny, split, top, rates, origins, dirs, r_min, r_max, step_min, tol, out):
     inv_h = 1.0 / h
     imax, jmax = nx - 2, ny - 2
@@ -134,23 +146,9 @@ def _march_grid(coef, x0, y0, h, nx, ny, split, top, rates, origins, dirs, r_min
         # Amanatides–Woo traversal of the sub-cells: rx, ry the ranges of the next north / east boundary.
         i = min(max(int((n - x0) / hs), 0), last_i)
         j = min(max(int((e - y0) / hs), 0), last_j)
-        r_end = r_max
-        if dn > 0.0:
-            r_end = min(r_end, (x1 - on) / dn)
-            rx, drx, si = (x0 + (i + 1) * hs - on) / dn, hs / dn, 1
-        elif dn < 0.0:
-            r_end = min(r_end, (x0 - on) / dn)
-            rx, drx, si = (x0 + i * hs - on) / dn, -hs / dn, -1
-        else:
-            rx, drx, si = math.inf, 0.0, 0
-        if de > 0.0:
-            r_end = min(r_end, (y1 - oe) / de)
-            ry, dry, sj = (y0 + (j + 1) * hs - oe) / de, hs / de, 1
-        elif de < 0.0:
-            r_end = min(r_end, (y0 - oe) / de)
-            ry, dry, sj = (y0 + j * hs - oe) / de, -hs / de, -1
-        else:
-            ry, dry, sj = math.inf, 0.0, 0
+        end_n, rx, drx, si = _axis_walk(on, dn, x0, x1, i, hs)
+        end_e, ry, dry, sj = _axis_walk(oe, de, y0, y1, j, hs)
+        r_end = min(r_max, end_n, end_e)
         while r < r_end:
             r_exit = max(min(rx, ry, r_end), r)
             # The fastest the clearance can fall along the beam here (m/m): d_d + the terrain's steepest rise
