@@ -128,6 +128,44 @@ def test_sub_cell_hulls_bound_rough_terrain():
     assert np.all((d_n <= r[:, 0] + 1e-9) & (d_n >= r[:, 1] - 1e-9) & (d_e <= r[:, 2] + 1e-9) & (d_e >= r[:, 3] - 1e-9))
 
 
+def _edge_rays(grid):
+    """Rays the traversal could get wrong: along the axes from sub-cell boundaries, through sub-cell corners,
+    vertical (down and up, also on the grid's edge), from the grid's edge, climbing; (origins, dirs)."""
+    w = GRID.spacing_m / 2  # the hulls' sub-cell
+    o, d = [], []
+    for k in range(20):
+        n0, e0 = -400.0 + k * 3 * w, -300.0 + k * w  # on sub-cell boundaries
+        h = float(grid.elevation(n0, e0))
+        for dn, de, dd in ((1, 0, 0.05), (-1, 0, 0.08), (0, 1, 0.1), (0, -1, 0.03), (1, 1, 0.1), (-1, 1, 0.12),
+                           (0, 0, 1), (0, 0, -1), (1, 0, -0.05)):
+            o.append((n0, e0, -(h + 2.0 + k)))
+            d.append((dn, de, dd))
+    for n0, e0 in ((BOUNDS[0], 0.0), (0.0, BOUNDS[3]), (BOUNDS[1], BOUNDS[2])):  # on the grid's edge
+        h = float(grid.elevation(n0, e0))
+        o += [(n0, e0, -(h + 5.0))] * 3
+        d += [(0, 0, 1), (1 if n0 < 0 else -1, 0.3, 0.1), (0.2, -1 if e0 > 0 else 1, 0.05)]
+    return np.array(o), _unit(np.array(d, dtype=float))
+
+
+@pytest.mark.parametrize("r_min", [0.0, 20.0])
+def test_compiled_march_on_the_traversal_s_edge_cases_matches_the_numpy_reference(r_min):
+    rng = np.random.default_rng(6)
+    grid = GRID.surface(BASE + 20.0 * rng.standard_normal(GRID.shape))  # rough: many sub-cells near the beam
+    origins, dirs = _edge_rays(grid)
+    fast = march_rays(grid, origins, dirs, 150.0, r_min=r_min)
+    ref = march_rays(_AsGeneric(grid), origins, dirs, 150.0, r_min=r_min, step_min_m=0.02, tol_m=1e-4)
+    both = ~np.isnan(ref)
+    assert both.sum() > 60
+    assert np.array_equal(np.isnan(fast), np.isnan(ref))
+    assert np.max(np.abs(fast[both] - ref[both])) < 2e-3  # the two brackets (1 mm, 0.1 mm) and the 2 cm steps
+
+
+def test_march_with_no_rays_returns_no_ranges():
+    grid = _grid_of(Flat(BASE, bounds=BOUNDS))
+    assert march_rays(grid, np.zeros((0, 3)), [[0.0, 0.0, 1.0]], 150.0).shape == (0,)
+    assert march_rays(grid, [[0.0, 0.0, -(BASE + 6.0)]], np.zeros((0, 3)), 150.0).shape == (0,)
+
+
 class _AsGeneric:
     """A grid surface seen through the generic interface only (forces the numpy march)."""
 

@@ -77,11 +77,11 @@ def prior_sigma_m(map_error) -> float:
 # ---------------------------------------------------------------- compiled kernels (one point or return at a time)
 
 @numba.njit(cache=True)
-def _cell_at(n0, e0, inv_h, last_i, last_j, n, e):
+def _cell_at(n0, e0, spacing, last_i, last_j, n, e):
     """(i, j, t, u): the grid cell holding local (n, e) (m) and the point's fractions across it (north, east);
     the last row / column of nodes closes the last cell."""
-    x = (n - n0) * inv_h
-    y = (e - e0) * inv_h
+    x = (n - n0) / spacing
+    y = (e - e0) / spacing
     i = min(max(int(math.floor(x)), 0), last_i)
     j = min(max(int(math.floor(y)), 0), last_j)
     return i, j, x - i, y - j
@@ -109,10 +109,9 @@ def _all_seen(count, i, j):
 def _surface_kernel(height, variance, count, n0, e0, spacing, k_sigma, drop_unseen, n, e, z, gn, ge):
     """The fused surface and the floors over it at every (n[k], e[k]) into z, gn, ge: ĥ + k_sigma·σ, minus
     ``drop_unseen`` (m) where the point's cell is not seen at all four corners (0: no drop); gradient ∇ĥ."""
-    inv_h = 1.0 / spacing
     last_i, last_j = height.shape[0] - 2, height.shape[1] - 2
     for k in range(n.shape[0]):
-        i, j, t, u = _cell_at(n0, e0, inv_h, last_i, last_j, n[k], e[k])
+        i, j, t, u = _cell_at(n0, e0, spacing, last_i, last_j, n[k], e[k])
         value = _bilinear_at(height, i, j, t, u)
         if k_sigma > 0.0:
             value = value + k_sigma * math.sqrt(_bilinear_at(variance, i, j, t, u))
@@ -125,19 +124,17 @@ def _surface_kernel(height, variance, count, n0, e0, spacing, k_sigma, drop_unse
 @numba.njit(cache=True)
 def _sigma_kernel(variance, n0, e0, spacing, n, e, out):
     """σ = √(bilinear P) at every (n[k], e[k]) into out (m)."""
-    inv_h = 1.0 / spacing
     last_i, last_j = variance.shape[0] - 2, variance.shape[1] - 2
     for k in range(n.shape[0]):
-        i, j, t, u = _cell_at(n0, e0, inv_h, last_i, last_j, n[k], e[k])
+        i, j, t, u = _cell_at(n0, e0, spacing, last_i, last_j, n[k], e[k])
         out[k] = math.sqrt(_bilinear_at(variance, i, j, t, u))
 
 
 @numba.njit(cache=True)
 def _seen_kernel(count, n0, e0, spacing, n, e, out):
-    inv_h = 1.0 / spacing
     last_i, last_j = count.shape[0] - 2, count.shape[1] - 2
     for k in range(n.shape[0]):
-        i, j, _, _ = _cell_at(n0, e0, inv_h, last_i, last_j, n[k], e[k])
+        i, j, _, _ = _cell_at(n0, e0, spacing, last_i, last_j, n[k], e[k])
         out[k] = _all_seen(count, i, j)
 
 
@@ -150,7 +147,6 @@ def _fuse_kernel(height, variance, count, n0, e0, spacing, bounds, points, dirs,
     one node index per return.  Returns (returns used, returns off the grid, cells updated, i0, i1, j0, j1:
     the node box of the updated cells)."""
     rows, cols = height.shape
-    inv_h = 1.0 / spacing
     last_i, last_j = rows - 2, cols - 2
     used, off, cells = 0, 0, 0
     # 1. Per return, against the map before this scan: its node, height moved there, weight 1/R_k.
@@ -162,12 +158,12 @@ def _fuse_kernel(height, variance, count, n0, e0, spacing, bounds, points, dirs,
         if not wanted:
             continue
         pn, pe, pd = points[k, 0], points[k, 1], points[k, 2]
-        i = int(np.rint((pn - n0) * inv_h))
-        j = int(np.rint((pe - e0) * inv_h))
+        i = int(np.rint((pn - n0) / spacing))
+        j = int(np.rint((pe - e0) / spacing))
         if not (0 <= i < rows and 0 <= j < cols):
             off += 1
             continue
-        ci, cj, t, u = _cell_at(n0, e0, inv_h, last_i, last_j, min(max(pn, bounds[0]), bounds[1]),
+        ci, cj, t, u = _cell_at(n0, e0, spacing, last_i, last_j, min(max(pn, bounds[0]), bounds[1]),
                                 min(max(pe, bounds[2]), bounds[3]))
         gn, ge = _slope_at(height, spacing, ci, cj, t, u)
         dn, de = pn - (n0 + i * spacing), pe - (e0 + j * spacing)

@@ -64,6 +64,7 @@ from __future__ import annotations
 import functools
 import math
 import time as _time
+import weakref
 from dataclasses import dataclass
 
 import numba
@@ -213,47 +214,81 @@ def _bezier_restriction(a: float, b: float) -> np.ndarray:
     return out
 
 
+@numba.njit(cache=True)
+def _hulls_kernel(coef, pieces, width, top, rates):
+    """:func:`terrain_hulls` per sub-cell: the 4 × 4 Bézier points of each sub-cell's piece (``pieces`` (split,
+    4, 4): B-spline coefficients → sub-interval Bézier points per axis), their max and the derivative bounds."""
+    split = pieces.shape[0]
+    cells_i, cells_j = coef.shape[0] - 3, coef.shape[1] - 3
+    half = np.empty((4, 4))
+    b = np.empty((4, 4))
+    for ci in range(cells_i):
+        for cj in range(cells_j):
+            for p in range(split):
+                for a in range(4):  # the north restriction of the cell's 4 × 4 coefficients
+                    for col in range(4):
+                        acc = 0.0
+                        for k in range(4):
+                            acc += pieces[p, a, k] * coef[ci + k, cj + col]
+                        half[a, col] = acc
+                for q in range(split):
+                    for a in range(4):
+                        for c in range(4):
+                            acc = 0.0
+                            for col in range(4):
+                                acc += half[a, col] * pieces[q, c, col]
+                            b[a, c] = acc
+                    hi, dn_hi, dn_lo, de_hi, de_lo = -np.inf, -np.inf, np.inf, -np.inf, np.inf
+                    for a in range(4):
+                        for c in range(4):
+                            hi = max(hi, b[a, c])
+                            if a < 3:  # a cubic Bézier's derivative: control points 3 Δb / width
+                                v = 3.0 * (b[a + 1, c] - b[a, c]) / width
+                                dn_hi, dn_lo = max(dn_hi, v), min(dn_lo, v)
+                            if c < 3:
+                                v = 3.0 * (b[a, c + 1] - b[a, c]) / width
+                                de_hi, de_lo = max(de_hi, v), min(de_lo, v)
+                    i, j = ci * split + p, cj * split + q
+                    top[i, j] = hi
+                    rates[i, j, 0], rates[i, j, 1], rates[i, j, 2], rates[i, j, 3] = dn_hi, dn_lo, de_hi, de_lo
+
+
 def terrain_hulls(terrain: LocalTerrain, split: int = HULL_SPLIT) -> tuple[np.ndarray, np.ndarray]:
     """(top, rates), per sub-cell (``split`` × ``split`` per spline cell), from the Bézier control points of the
     sub-cell's bicubic piece: ``top`` an upper bound of the terrain (m); ``rates[..., :]`` = (max ∂T/∂n,
     min ∂T/∂n, max ∂T/∂e, min ∂T/∂e) (m/m), bounds of the partial derivatives over the sub-cell.
 
     Shapes ((nx − 1)·split, (ny − 1)·split) and that + (4,); sub-cell (p, q) covers
-    [x0 + p·h/split, x0 + (p+1)·h/split] × [y0 + q·h/split, …].
+    [x0 + p·h/split, x0 + (p+1)·h/split] × [y0 + q·h/split, …].  One compiled pass, 40 B per sub-cell.
     """
     grid = terrain._grid
-    c = grid.coef
     nx, ny = grid.shape
-    pieces = [_bezier_restriction(k / split, (k + 1) / split) @ _TO_BEZIER for k in range(split)]
-    w = np.lib.stride_tricks.sliding_window_view(c, (4, 4))[: nx - 1, : ny - 1]  # (cells, cells, 4, 4)
-    sub = np.einsum("pak,ijkl,qbl->ipjqab", np.stack(pieces), w, np.stack(pieces), optimize=True)
-    sub = sub.reshape((nx - 1) * split, (ny - 1) * split, 4, 4)
-    step = grid.spacing / split
-    d_n = 3.0 * np.diff(sub, axis=2) / step  # a cubic Bézier's derivative: control points 3 Δb / width
-    d_e = 3.0 * np.diff(sub, axis=3) / step
-    rates = np.stack([d_n.max(axis=(2, 3)), d_n.min(axis=(2, 3)), d_e.max(axis=(2, 3)), d_e.min(axis=(2, 3))], axis=-1)
-    return np.ascontiguousarray(sub.max(axis=(2, 3))), np.ascontiguousarray(rates)
+    pieces = np.stack([_bezier_restriction(k / split, (k + 1) / split) @ _TO_BEZIER for k in range(split)])
+    top = np.empty(((nx - 1) * split, (ny - 1) * split))
+    rates = np.empty(top.shape + (4,))
+    _hulls_kernel(np.ascontiguousarray(grid.coef), np.ascontiguousarray(pieces), grid.spacing / split, top, rates)
+    return top, rates
 
 
-_HULLS: dict[int, tuple[object, tuple[np.ndarray, np.ndarray]]] = {}
+_HULLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+"""The hulls of each spline grid the LIDAR has cast on, kept as long as the grid lives."""
 
 
 def _cached_hulls(terrain: LocalTerrain) -> tuple[np.ndarray, np.ndarray]:
-    key = id(terrain._grid)
-    hit = _HULLS.get(key)
-    if hit is None or hit[0] is not terrain._grid:
-        hit = (terrain._grid, terrain_hulls(terrain))
-        _HULLS[key] = hit
-    return hit[1]
+    hit = _HULLS.get(terrain._grid)
+    if hit is None:
+        hit = _HULLS[terrain._grid] = terrain_hulls(terrain)
+    return hit
 
 
 def march_rays(terrain, origins_ned, directions_ned, r_max: float, *, r_min: float = 0.0, step_min_m: float = 1.0,
                tol_m: float = 1e-3) -> np.ndarray:
     """Range (m) along each ray origin + r·dir (NED, unit dirs; (M, 3) each) to its first terrain crossing, NaN if none.
 
-    Grid surfaces (LocalTerrain) use the compiled safe-step march, other
-    surfaces the numpy fixed-step march (module docstring); crossings are
-    bisected to ``tol_m`` (m).  Rays start at ``r_min`` (m).
+    Grid surfaces (LocalTerrain) use the compiled safe-step march (crossings refined by the Illinois method),
+    other surfaces the numpy fixed-step march (crossings bisected; module docstring), both to a bracket of
+    ``tol_m`` (m).  Rays start at ``r_min`` (m).  One origin row serves every direction and one direction
+    row every origin; no rows, no ranges.
     """
     o = np.atleast_2d(np.asarray(origins_ned, dtype=np.float64))
     d = np.atleast_2d(np.asarray(directions_ned, dtype=np.float64))
@@ -261,6 +296,8 @@ def march_rays(terrain, origins_ned, directions_ned, r_max: float, *, r_min: flo
         raise ConfigError(f"ray origins and directions must be (M, 3) NED, got {o.shape} and {d.shape}")
     if o.shape[0] != d.shape[0] and 1 not in (o.shape[0], d.shape[0]):
         raise ConfigError(f"ray origins {o.shape} and directions {d.shape} must have one row or the same rows")
+    if 0 in (o.shape[0], d.shape[0]):
+        return np.empty(0)
     m = max(o.shape[0], d.shape[0])
     if o.shape[0] == m and m > 1 and o.strides[0] == 0:
         o = o[:1]  # a broadcast of one origin: every ray from it
@@ -269,8 +306,9 @@ def march_rays(terrain, origins_ned, directions_ned, r_max: float, *, r_min: flo
     if isinstance(terrain, LocalTerrain):
         grid = terrain._grid
         top, rates = _cached_hulls(terrain)
+        split = top.shape[0] // (grid.shape[0] - 1)  # the hulls' own, whatever HULL_SPLIT says now
         origin_rows = np.array(o, order="C")  # one row (every ray from it) or one per ray; a writable copy
-        _march_grid(grid.coef, grid.x0, grid.y0, grid.spacing, grid.shape[0], grid.shape[1], HULL_SPLIT, top, rates,
+        _march_grid(grid.coef, grid.x0, grid.y0, grid.spacing, grid.shape[0], grid.shape[1], split, top, rates,
                     origin_rows, d, float(r_min), float(r_max), float(step_min_m), float(tol_m), out)
         return out
     o = np.ascontiguousarray(np.broadcast_to(o, (m, 3)))
