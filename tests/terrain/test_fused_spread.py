@@ -85,3 +85,14 @@ def test_incremental_spreading_equals_spreading_the_whole_map_again():
     unseen = ~m.seen
     moved = np.abs(m.height - 100.0)[unseen]
     assert moved.max() > 1.0 and np.min(moved) < 1e-6  # it spread, and far nodes kept the prior
+
+
+def test_a_non_finite_return_is_not_fused_and_is_counted_off_the_grid():
+    m = FusedElevationMap(PRIOR, GRID, 19.0, spread_length_m=100.0)
+    pts = block(0, 40, 0, 40, 110.0)
+    pts[3] = (np.nan, 20.0, -110.0)
+    pts[7, 2] = np.inf
+    info = m.update(cloud_at(pts))
+    assert (info.returns_used, info.returns_off_grid) == (len(pts) - 2, 2)
+    m.refresh()
+    assert np.all(np.isfinite(m.height)) and np.all(np.isfinite(m.variance))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
+from noe.errors import ConfigError
 from noe.obstacles.model import Cylinder, Wire, place
 from noe.terrain import Flat, Ramp, SineHills, Wave
 from noe.terrain.truth import LocalGrid
@@ -158,6 +159,16 @@ def test_compiled_march_on_the_traversal_s_edge_cases_matches_the_numpy_referenc
     assert both.sum() > 60
     assert np.array_equal(np.isnan(fast), np.isnan(ref))
     assert np.max(np.abs(fast[both] - ref[both])) < 2e-3  # the two brackets (1 mm, 0.1 mm) and the 2 cm steps
+
+
+@pytest.mark.parametrize("bad", [{"step_min_m": 0.0}, {"tol_m": -1e-3}, {"r_min": 200.0}, {"r_min": -1.0},
+                                 {"step_min_m": float("nan")}])
+def test_march_settings_out_of_range_are_a_config_error(bad):
+    grid = _grid_of(Flat(BASE, bounds=BOUNDS))
+    with pytest.raises(ConfigError, match="ray march"):
+        march_rays(grid, [[0.0, 0.0, -(BASE + 6.0)]], [[0.0, 0.0, 1.0]], 150.0, **bad)
+    with pytest.raises(ConfigError, match="ray march"):
+        ScanningLidar(grid, **{k: v for k, v in bad.items() if k in ("step_min_m", "tol_m")} or {"step_min_m": 0.0})
 
 
 def test_march_with_no_rays_returns_no_ranges():

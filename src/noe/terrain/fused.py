@@ -158,6 +158,9 @@ def _fuse_kernel(height, variance, count, n0, e0, spacing, bounds, points, dirs,
         if not wanted:
             continue
         pn, pe, pd = points[k, 0], points[k, 1], points[k, 2]
+        if not (math.isfinite(pn) and math.isfinite(pe) and math.isfinite(pd)):
+            off += 1  # a point no grid holds: counted with the returns off the grid, never fused
+            continue
         i = int(np.rint((pn - n0) / spacing))
         j = int(np.rint((pe - e0) / spacing))
         if not (0 <= i < rows and 0 <= j < cols):
@@ -246,7 +249,8 @@ def _spread_nodes_kernel(height, prior_height, count, num_f, den_f, peak, b, ni0
 
 @dataclass(frozen=True)
 class FusionInfo:
-    """What one :meth:`FusedElevationMap.update` did: returns used, off the grid, cells updated."""
+    """What one :meth:`FusedElevationMap.update` did: returns used, off the grid (or with a non-finite
+    coordinate: not fused), cells updated."""
 
     returns_used: int
     returns_off_grid: int

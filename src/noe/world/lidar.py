@@ -281,6 +281,16 @@ def _cached_hulls(terrain: LocalTerrain) -> tuple[np.ndarray, np.ndarray]:
     return hit
 
 
+def _check_march(step_min_m: float, tol_m: float, r_min: float, r_max: float) -> None:
+    """The march's settings: a positive minimum step and bracket (m; a zero step could stall on a grazing beam)
+    and 0 ≤ r_min ≤ r_max (m)."""
+    for name, v in (("step_min_m", step_min_m), ("tol_m", tol_m)):
+        if not (math.isfinite(v) and v > 0.0):
+            raise ConfigError(f"ray march: {name} must be a number > 0 (m), got {v!r}")
+    if not (0.0 <= r_min <= r_max):
+        raise ConfigError(f"ray march: need 0 <= r_min <= r_max (m), got r_min={r_min!r}, r_max={r_max!r}")
+
+
 def march_rays(terrain, origins_ned, directions_ned, r_max: float, *, r_min: float = 0.0, step_min_m: float = 1.0,
                tol_m: float = 1e-3) -> np.ndarray:
     """Range (m) along each ray origin + r·dir (NED, unit dirs; (M, 3) each) to its first terrain crossing, NaN if none.
@@ -290,6 +300,7 @@ def march_rays(terrain, origins_ned, directions_ned, r_max: float, *, r_min: flo
     ``tol_m`` (m).  Rays start at ``r_min`` (m).  One origin row serves every direction and one direction
     row every origin; no rows, no ranges.
     """
+    _check_march(step_min_m, tol_m, r_min, r_max)
     o = np.atleast_2d(np.asarray(origins_ned, dtype=np.float64))
     d = np.atleast_2d(np.asarray(directions_ned, dtype=np.float64))
     if o.shape[-1] != 3 or d.shape[-1] != 3 or o.ndim != 2 or d.ndim != 2:
@@ -530,6 +541,7 @@ class ScanningLidar(Sensor):
         if min(self.divergence_rad, self.aperture_m, self.wire_reflectivity, self.fluctuation_db) <= 0.0:
             raise ConfigError("lidar: divergence_rad, aperture_m, wire_reflectivity and fluctuation_db must be > 0")
         self.step_min_m, self.tol_m = float(step_min_m), float(tol_m)
+        _check_march(self.step_min_m, self.tol_m, 0.0, self.range_max_m)
         self._wire_segments = self._segments()
         self.scan_index = 0
 
