@@ -21,10 +21,10 @@ other ray sensor — the radar altimeter can call it with one beam):
   crossing lies within g/f of a point of clearance g, so one is missed only by
   terrain thinner than ``step_min_m`` (1 m).  The first step to g ≤ 0 is refined
   by the Illinois method to a bracket of ``tol_m``.  On the Mt. Adams DTED0 +
-  error truth, a flight's scans (rows −25° … +45°) take 0.18 ms each, against
-  0.35 ms with the slope's magnitude |∇T| in f and 0.64 ms with a |∇T| bound
-  over 8 × 8-cell tiles (the kernel before these hulls), the ranges the same
-  to 5e-4 m;
+  error truth, a flight's scans (rows −25° … +45°) take 0.18 ms each and 4.0
+  spline evaluations a beam, against 0.35 ms and about 9 with the slope's
+  magnitude |∇T| in f and 0.64 ms and 15.5 with a |∇T| bound over 8 × 8-cell
+  tiles (the kernel before these hulls), the ranges the same to 5e-4 m;
 * on any other :class:`~noe.terrain.surface.TerrainSurface` (analytic
   surfaces) the same march in numpy with fixed steps of ``step_min_m`` (the
   reference the kernel is tested against);
