@@ -526,11 +526,11 @@ def sensed_map(truth_terrain, the_map, prior_sigma_m: float, spread_length_m, sp
     The fused map (:class:`noe.terrain.fused.FusedElevationMap`) covers the truth's box at
     :data:`FUSED_SPACING_M` (or ``spacing_m`` when finer), its prior the map with 1σ ``prior_sigma_m``,
     innovations spread over ``spread_length_m`` (None: not spread), returns weighted by
-    :data:`FLIGHT_SLOPE_SIGMA`; the floor is it (+ ``floor_sigma_k``·σ, :class:`~noe.terrain.fused.RaisedFloor`,
-    for k > 0) over seen cells only (:class:`~noe.terrain.fused.SeenFloor`); the sight limit asks to climb
+    :data:`FLIGHT_SLOPE_SIGMA`; the floor is it (+ ``floor_sigma_k``·σ, as :class:`~noe.terrain.fused.RaisedFloor`)
+    over seen cells only (:class:`~noe.terrain.fused.SeenFloor`); the sight limit asks to climb
     ``sight_sigma_k``·σ_prior within the seen distance (None for k = 0)."""
     from noe.guidance.speed import SightLimit
-    from noe.terrain.fused import FusedElevationMap, RaisedFloor, SeenFloor
+    from noe.terrain.fused import FusedElevationMap, SeenFloor
     from noe.terrain.truth import LocalGrid
 
     h = min(FUSED_SPACING_M, spacing_m)
@@ -538,7 +538,7 @@ def sensed_map(truth_terrain, the_map, prior_sigma_m: float, spread_length_m, sp
     grid = LocalGrid.covering((n0, n1 - h, e0, e1 - h), h)  # whole spacings inside the truth's box
     fused = FusedElevationMap(the_map, grid, prior_sigma_m, spread_length_m=spread_length_m,
                               slope_sigma=FLIGHT_SLOPE_SIGMA)
-    floor = SeenFloor(RaisedFloor(fused, floor_sigma_k) if floor_sigma_k > 0 else fused, fused)
+    floor = SeenFloor(fused, floor_sigma_k)
     sight = SightLimit.from_fused(fused, sight_sigma_k * prior_sigma_m) if sight_sigma_k > 0 else None
     return fused, floor, sight
 

@@ -121,7 +121,7 @@ def test_the_seen_floor_is_the_base_over_seen_cells_and_drops_away_elsewhere():
     fused = FusedElevationMap(SineHills([(5.0, 200.0)], bounds=(0, 190, 0, 190)), grid, 18.0)
     fused.count[:6, :6] = 1  # nodes 0 … 50 m seen in both axes: cells [0, 50)² have all four corners seen
     base = RaisedFloor(fused, 1.0)
-    floor = SeenFloor(base, fused)
+    floor = SeenFloor(fused, 1.0)
     n = np.array([5.0, 49.9, 50.1, 120.0, 25.0])
     e = np.array([5.0, 49.9, 25.0, 25.0, 55.0])
     seen = np.array([True, True, False, False, False])

@@ -79,7 +79,9 @@ def prior_sigma_m(map_error) -> float:
 @numba.njit(cache=True)
 def _cell_at(n0, e0, spacing, last_i, last_j, n, e):
     """(i, j, t, u): the grid cell holding local (n, e) (m) and the point's fractions across it (north, east);
-    the last row / column of nodes closes the last cell."""
+    the last row / column of nodes closes the last cell.  Divides by the spacing, as the numpy map did, so a
+    point on a node line is in the cell the node heads (the spline's ``noe.world.sensors._cell`` multiplies by
+    1/h, and every flight's terrain is pinned to that arithmetic: not merged)."""
     x = (n - n0) / spacing
     y = (e - e0) / spacing
     i = min(max(int(math.floor(x)), 0), last_i)
@@ -479,11 +481,16 @@ class FusedElevationMap(TerrainSurface):
             self.spread()
 
 
+def _check_k_sigma(k_sigma: float) -> None:
+    if not (math.isfinite(k_sigma) and k_sigma >= 0):
+        raise ConfigError(f"the floor's k·σ factor must be >= 0, got {k_sigma!r}")
+
+
 class RaisedFloor(TerrainSurface):
     """The fused map raised by k·σ (m) — the MPC's floor terrain where the map is uncertain (issue 13 item 3).
 
-    In a flight it sits under a :class:`SeenFloor`, so the raise acts over seen cells only, where σ is a few
-    decimetres: over unseen cells the floor is dropped altogether.
+    A flight's floor is :class:`SeenFloor`, which raises the same way over seen cells only, where σ is a few
+    decimetres: over unseen cells it drops the floor altogether.
 
     Elevation: ĥ(n, e) + k·σ(n, e) (σ = :meth:`FusedElevationMap.uncertainty`:
     the prior's σ where unseen, a few decimetres where seen); gradient: the
@@ -495,8 +502,7 @@ class RaisedFloor(TerrainSurface):
     """
 
     def __init__(self, fused: FusedElevationMap, k_sigma: float):
-        if not (math.isfinite(k_sigma) and k_sigma >= 0):
-            raise ConfigError(f"the floor's k·σ factor must be >= 0, got {k_sigma!r}")
+        _check_k_sigma(k_sigma)
         self.fused = fused
         self.k_sigma = float(k_sigma)
         self.frame = getattr(fused.prior, "frame", None)
@@ -522,8 +528,9 @@ meets an infinity."""
 
 
 class SeenFloor(TerrainSurface):
-    """The MPC's floor over seen terrain only (:meth:`FusedElevationMap.seen_at`): ``base`` (the fused map
-    or a :class:`RaisedFloor`) there, :data:`UNSEEN_FLOOR_DROP_M` below it elsewhere, the gradient ``base``'s.
+    """The MPC's floor over seen terrain only (:meth:`FusedElevationMap.seen_at`): the fused map + ``k_sigma``·σ
+    (:class:`RaisedFloor`'s surface; 0: the map itself) there, :data:`UNSEEN_FLOOR_DROP_M` below it elsewhere,
+    the gradient the fused map's — all in one pass of :meth:`FusedElevationMap.surface`.
 
     Over unseen terrain the floor would rest on the map, which may be wrong by more than the whole climb
     ahead (São Tomé: 65–128 m): where the map is too high it put phantom walls into the horizon (the
@@ -537,17 +544,15 @@ class SeenFloor(TerrainSurface):
     (the flight record writes NaN for it).
     """
 
-    def __init__(self, base: TerrainSurface, fused: FusedElevationMap):
-        if not (base is fused or (isinstance(base, RaisedFloor) and base.fused is fused)):
-            raise ConfigError("SeenFloor: base must be the fused map or a RaisedFloor over it")
-        self.base = base
+    def __init__(self, fused: FusedElevationMap, k_sigma: float = 0.0):
+        _check_k_sigma(k_sigma)
         self.fused = fused
-        self.k_sigma = base.k_sigma if isinstance(base, RaisedFloor) else 0.0
+        self.k_sigma = float(k_sigma)
         self.frame = getattr(fused.prior, "frame", None)
 
     @property
     def bounds(self):
-        return self.base.bounds
+        return self.fused.bounds
 
     def covers(self, n, e) -> np.ndarray:
         """True where the floor is in force (the cell is seen; bool array)."""
